@@ -1,0 +1,254 @@
+"""The one config type of pi_jax: a frozen, documented dataclass loaded from YAML.
+
+A run is described entirely by a `Config`. Presets live in `configs/*.yaml`; the
+CLI starts from one preset, applies its own flags and `--set key=value`
+overrides, and validates the result once, before anything is compiled.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+import typing
+from typing import Any, Mapping
+
+import yaml
+
+CONFIG_DIR = pathlib.Path(__file__).resolve().parent.parent / "configs"
+
+TASKS = (
+    "ant",
+    "halfcheetah",
+    "hopper",
+    "humanoid",
+    "reacher",
+    "swimmer",
+    "walker2d",
+    "inverted_pendulum",
+    "inverted_double_pendulum",
+)
+POLICIES = ("pi", "mlp", "scn", "linear", "nonlinear", "lstm")
+BACKENDS = ("mjx", "generalized", "positional")
+
+
+class ConfigError(ValueError):
+    """A config that cannot describe a run; the message is one line for the user."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """Everything that defines a training run. Sizes are per seed.
+
+    One update collects `num_envs * rollout_length` transitions per seed, then
+    runs `num_epochs` epochs of `num_minibatches` minibatches over them; each
+    minibatch holds `num_envs // num_minibatches` whole environment sequences.
+    """
+
+    # --- task and policy
+    env: str = "hopper"
+    """Task name, one of `TASKS`."""
+    policy: str = "pi"
+    """Policy network, one of `POLICIES`."""
+    seeds: int = 5
+    """Number of seeds; seeds 1..seeds are trained together, vmapped."""
+    backend: str = "mjx"
+    """Brax physics backend, one of `BACKENDS` (swimmer runs on `generalized` only)."""
+    episode_length: int = 1000
+    """Steps before a time-limit truncation."""
+
+    # --- budget and batch layout
+    total_steps: int = 2_000_000
+    """Env steps per seed; rounded up to a whole number of updates."""
+    num_envs: int = 32
+    """Parallel environments per seed."""
+    rollout_length: int = 64
+    """Steps per environment per update (also the BPTT length)."""
+    num_epochs: int = 10
+    """Passes over each rollout."""
+    num_minibatches: int = 32
+    """Minibatches per epoch; must divide `num_envs`."""
+    updates_per_chunk: int = 8
+    """Updates per compiled call; the host logs and shows progress between calls."""
+
+    # --- PPO
+    learning_rate: float = 3e-4
+    adam_eps: float = 1e-8
+    anneal_learning_rate: bool = True
+    """Decay the learning rate linearly to 0 over the run."""
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_epsilon: float = 0.2
+    clip_value_loss: bool = True
+    """Clip the value update like the surrogate (OpenAI Baselines PPO2)."""
+    entropy_coef: float = 0.0
+    value_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    normalize_advantages: bool = True
+    """Standardise advantages per minibatch."""
+    normalize_observations: bool = True
+    """Running mean/std normalisation of observations, clipped to +-10."""
+    normalize_rewards: bool = True
+    """Divide rewards by the running std of the discounted return (VecNormalize)."""
+    reward_scale: float = 1.0
+    """Constant factor on rewards, applied before normalisation."""
+
+    # --- networks
+    lstm_hidden_size: int = 64
+    lstm_layers: int = 1
+    lstm_head_size: int = 64
+    """Width of the dense layer between the LSTM and the action output."""
+    nonlinear_hidden_sizes: tuple[int, ...] = (16, 16)
+    """The PI policy's nonlinear branch ("MLP-16")."""
+    mlp_hidden_sizes: tuple[int, ...] = (64, 64)
+    """The `mlp` policy and the nonlinear part of `scn`."""
+    value_hidden_sizes: tuple[int, ...] = (64, 64)
+    """The value network (every policy): hidden layers, then one output."""
+    init_log_std: float = 0.0
+    """Initial log standard deviation of the Gaussian policy."""
+
+    # ------------------------------------------------------------ derived
+    @property
+    def steps_per_update(self) -> int:
+        """Transitions per update, per seed."""
+        return self.num_envs * self.rollout_length
+
+    @property
+    def num_updates(self) -> int:
+        return -(-self.total_steps // self.steps_per_update)
+
+    @property
+    def env_steps_per_seed(self) -> int:
+        """Steps actually taken per seed (total_steps rounded up)."""
+        return self.num_updates * self.steps_per_update
+
+    @property
+    def envs_per_minibatch(self) -> int:
+        return self.num_envs // self.num_minibatches
+
+    def replace(self, **changes: Any) -> "Config":
+        return validated(dataclasses.replace(self, **changes))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            f.name: list(v) if isinstance(v, tuple) else v
+            for f in dataclasses.fields(self)
+            for v in [getattr(self, f.name)]
+        }
+
+
+FIELDS = {f.name: f for f in dataclasses.fields(Config)}
+_HINTS = typing.get_type_hints(Config)
+
+
+def _coerce(name: str, value: Any) -> Any:
+    """Checks and converts one value to the type of field `name`."""
+    hint = _HINTS[name]
+    if hint is bool:
+        if isinstance(value, bool):
+            return value
+    elif hint is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+    elif hint is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+    elif hint is str:
+        if isinstance(value, str):
+            return value
+    elif typing.get_origin(hint) is tuple:
+        if isinstance(value, int) and not isinstance(value, bool):
+            value = [value]
+        if isinstance(value, (list, tuple)) and all(
+            isinstance(v, int) and not isinstance(v, bool) for v in value
+        ):
+            return tuple(value)
+    raise ConfigError(f"config key {name!r} expects {_type_name(hint)}, got {value!r}")
+
+
+def _type_name(hint: Any) -> str:
+    return "a list of ints" if typing.get_origin(hint) is tuple else hint.__name__
+
+
+def from_dict(values: Mapping[str, Any], base: Config | None = None) -> Config:
+    """Builds a validated Config from `base` (default: field defaults) and `values`."""
+    unknown = sorted(set(values) - set(FIELDS))
+    if unknown:
+        raise ConfigError(
+            f"unknown config key {unknown[0]!r}; valid keys: {', '.join(FIELDS)}"
+        )
+    changes = {k: _coerce(k, v) for k, v in values.items()}
+    return validated(dataclasses.replace(base or Config(), **changes))
+
+
+def load(path: str | pathlib.Path, base: Config | None = None) -> Config:
+    """Loads a YAML config file (a mapping of field names to values)."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        candidate = CONFIG_DIR / f"{path}.yaml"
+        if candidate.is_file() and path.suffix == "":
+            path = candidate
+        else:
+            raise ConfigError(f"cannot read config file {str(path)!r}: no such file")
+    try:
+        values = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
+        first_line = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise ConfigError(f"cannot read config file {str(path)!r}: {first_line}") from None
+    if values is None:
+        values = {}
+    if not isinstance(values, dict):
+        raise ConfigError(f"config file {str(path)!r} must hold a mapping of keys to values")
+    return from_dict(values, base)
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parses one `key=value` override; the value is read as YAML (`3e-4`, `[64, 64]`)."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError(f"--set expects key=value, got {text!r}")
+    if key not in FIELDS:
+        raise ConfigError(f"unknown config key {key!r}; valid keys: {', '.join(FIELDS)}")
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        raise ConfigError(f"cannot parse the value of --set {text!r}") from None
+    return key, value
+
+
+def _check(condition: bool, message: str) -> None:
+    if not condition:
+        raise ConfigError(message)
+
+
+def validated(config: Config) -> Config:
+    """Raises ConfigError (one line) for any config that cannot run; returns it otherwise."""
+    c = config
+    _check(c.env in TASKS, f"unknown env {c.env!r}; valid envs: {', '.join(TASKS)}")
+    _check(c.policy in POLICIES, f"unknown policy {c.policy!r}; valid policies: {', '.join(POLICIES)}")
+    _check(c.backend in BACKENDS, f"unknown backend {c.backend!r}; valid backends: {', '.join(BACKENDS)}")
+    for name in (
+        "seeds", "total_steps", "num_envs", "rollout_length", "num_epochs",
+        "num_minibatches", "updates_per_chunk", "episode_length",
+        "lstm_hidden_size", "lstm_layers", "lstm_head_size",
+    ):
+        _check(getattr(c, name) >= 1, f"{name} must be at least 1, got {getattr(c, name)}")
+    _check(
+        c.num_envs % c.num_minibatches == 0,
+        f"num_envs ({c.num_envs}) must be divisible by num_minibatches ({c.num_minibatches}): "
+        "minibatches hold whole environment sequences",
+    )
+    for name in ("nonlinear_hidden_sizes", "mlp_hidden_sizes", "value_hidden_sizes"):
+        _check(all(s >= 1 for s in getattr(c, name)), f"{name} must hold sizes of at least 1")
+    _check(c.learning_rate > 0, f"learning_rate must be positive, got {c.learning_rate}")
+    _check(c.adam_eps > 0, f"adam_eps must be positive, got {c.adam_eps}")
+    _check(0 <= c.gamma <= 1, f"gamma must be in [0, 1], got {c.gamma}")
+    _check(0 <= c.gae_lambda <= 1, f"gae_lambda must be in [0, 1], got {c.gae_lambda}")
+    _check(c.clip_epsilon > 0, f"clip_epsilon must be positive, got {c.clip_epsilon}")
+    _check(c.max_grad_norm > 0, f"max_grad_norm must be positive, got {c.max_grad_norm}")
+    _check(c.reward_scale > 0, f"reward_scale must be positive, got {c.reward_scale}")
+    for name in ("entropy_coef", "value_coef"):
+        _check(getattr(c, name) >= 0, f"{name} must be non-negative, got {getattr(c, name)}")
+    return c

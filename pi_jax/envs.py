@@ -1,0 +1,121 @@
+"""The environment layer: brax tasks behind a narrow, single-environment interface.
+
+Everything else in pi_jax sees only `Env`: `reset(key) -> EnvState` and
+`step(state, action) -> (EnvState, StepInfo)` for ONE environment (callers
+vmap), plus `observation_size` and `action_size`. Changing the physics layer or
+the batch layout must not touch the rest of the package.
+
+Episodes end by termination (the task's own `done`, e.g. the hopper falls) or by
+truncation (the time limit). Either way the environment resets itself inside
+`step`: the returned state's `obs` is then the first observation of the next
+episode, and `StepInfo.final_obs` the last one of the episode that ended, which
+the learner needs to bootstrap a truncated episode.
+
+Automatic reset restarts from a stored reset state (as brax's AutoResetWrapper
+does, so no reset is computed per step); `resample_reset` draws a fresh one and
+is called once per rollout, so starts stay random at the cost of one reset per
+environment per update.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import warnings
+
+import jax
+import jax.numpy as jnp
+from brax import envs as brax_envs
+from flax import struct
+
+from pi_jax.config import BACKENDS, TASKS
+
+GENERALIZED_ONLY = frozenset({"swimmer"})
+"""Tasks that brax implements for the `generalized` backend only."""
+
+
+def resolve_backend(task: str, backend: str) -> str:
+    """The backend a task actually runs on: brax's swimmer supports `generalized` only."""
+    return "generalized" if task in GENERALIZED_ONLY else backend
+
+
+@struct.dataclass
+class EnvState:
+    """State of one environment (a leading [N] axis once vmapped)."""
+
+    core: Any
+    """The brax `State` of the current step (pipeline state, obs, reward, done...)."""
+    reset_core: Any
+    """The brax `State` this environment restarts from when an episode ends."""
+    steps: jax.Array
+    """int32: steps taken in the current episode."""
+
+    @property
+    def obs(self) -> jax.Array:
+        return self.core.obs
+
+
+class StepInfo(NamedTuple):
+    """What one step reports besides the new state."""
+
+    reward: jax.Array
+    """float32 []: reward of the step."""
+    terminated: jax.Array
+    """bool []: the episode ended by the task's own termination (no bootstrap)."""
+    truncated: jax.Array
+    """bool []: the episode hit the time limit without terminating (bootstrap)."""
+    final_obs: jax.Array
+    """float32 [obs]: the observation reached by this step, before any reset."""
+
+
+class Env:
+    """One brax task with episode time limit and automatic reset; pure methods."""
+
+    def __init__(self, task: str, backend: str = "mjx", episode_length: int = 1000):
+        if task not in TASKS:
+            raise ValueError(f"unknown env {task!r}; valid envs: {', '.join(TASKS)}")
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown backend {backend!r}; valid backends: {', '.join(BACKENDS)}")
+        self.task = task
+        self.backend = resolve_backend(task, backend)
+        self.episode_length = episode_length
+        with warnings.catch_warnings():  # brax's notice that it is no longer maintained
+            warnings.simplefilter("ignore", UserWarning)
+            self._env = brax_envs.get_environment(task, backend=self.backend)
+
+    @property
+    def observation_size(self) -> int:
+        return int(self._env.observation_size)
+
+    @property
+    def action_size(self) -> int:
+        return int(self._env.action_size)
+
+    def reset(self, key: jax.Array) -> EnvState:
+        core = self._env.reset(key)
+        return EnvState(core=core, reset_core=core, steps=jnp.zeros((), jnp.int32))
+
+    def resample_reset(self, state: EnvState, key: jax.Array) -> EnvState:
+        """Draws a new random state to restart from at the next episode end."""
+        return state.replace(reset_core=self._env.reset(key))
+
+    def step(self, state: EnvState, action: jax.Array) -> tuple[EnvState, StepInfo]:
+        """Steps one environment with `action` in [-1, 1]^action_size, resetting it if done."""
+        core = self._env.step(state.core, action)
+        steps = state.steps + 1
+        terminated = jnp.asarray(core.done) > 0.5
+        truncated = jnp.logical_and(steps >= self.episode_length, jnp.logical_not(terminated))
+        done = jnp.logical_or(terminated, truncated)
+        info = StepInfo(
+            reward=jnp.asarray(core.reward, jnp.float32),
+            terminated=terminated,
+            truncated=truncated,
+            final_obs=core.obs,
+        )
+        next_core = jax.tree.map(lambda r, c: jnp.where(done, r, c), state.reset_core, core)
+        next_state = EnvState(
+            core=next_core,
+            reset_core=state.reset_core,
+            steps=jnp.where(done, jnp.zeros_like(steps), steps),
+        )
+        return next_state, info

@@ -1,0 +1,260 @@
+"""The compiled PPO program: training state, one update, and chunks of updates.
+
+`PPOTrainer(config, env)` binds the hyperparameters; its methods are pure
+functions of one seed's `TrainState` that the driver vmaps over seeds and jits:
+
+    init(key)                      -> TrainState
+    update(state)                  -> (TrainState, metrics)        one PPO update
+    run_chunk(state, num_updates)  -> (TrainState, metrics [K])    K = updates_per_chunk
+
+Metrics are reduced inside the program to a handful of scalars per update.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import optax
+from brax.training.acme import running_statistics, specs
+from flax import struct
+
+from pi_jax.config import Config
+from pi_jax.envs import Env, EnvState
+from pi_jax.networks import make_policy, make_value
+from pi_jax.ppo.gae import compute_gae
+from pi_jax.ppo.losses import Minibatch, ppo_loss
+from pi_jax.ppo.rollout import ActorState, EpisodeCounters, Trajectory, collect_rollout
+
+RECENT_EPISODES = 10
+"""How many finished training episodes `final_reward` averages."""
+
+OBS_CLIP = 10.0
+REWARD_CLIP = 10.0
+
+
+@struct.dataclass
+class TrainState:
+    """Everything one seed's training carries from update to update."""
+
+    params: dict
+    """{"policy": flax params, "log_std": [action_size], "value": flax params}."""
+    opt_state: Any
+    obs_stats: running_statistics.RunningStatisticsState
+    """Running mean/std of raw observations [obs_size]."""
+    return_stats: running_statistics.RunningStatisticsState
+    """Running std of the discounted return, for reward normalisation []."""
+    discounted_return: jax.Array
+    """[N] discounted return of the current episodes (reward normalisation)."""
+    actor: ActorState
+    """Environments, policy carry, episode-start flags and counters, [N, ...]."""
+    recent_returns: jax.Array
+    """[RECENT_EPISODES] returns of the last finished episodes (ring buffer)."""
+    episodes_finished: jax.Array
+    """int32 total finished training episodes."""
+    key: jax.Array
+    update_count: jax.Array
+    """int32 updates done."""
+
+
+class PPOTrainer:
+    """Recurrent PPO for one seed; pure methods, hyperparameters from `config`."""
+
+    def __init__(self, config: Config, env: Env):
+        self.config = config
+        self.env = env
+        self.policy = make_policy(config, env.action_size)
+        self.value = make_value(config)
+        total_steps = config.num_updates * config.num_epochs * config.num_minibatches
+        learning_rate = (
+            optax.linear_schedule(config.learning_rate, 0.0, total_steps)
+            if config.anneal_learning_rate
+            else config.learning_rate
+        )
+        self.optimizer = optax.chain(
+            optax.clip_by_global_norm(config.max_grad_norm),
+            optax.adam(learning_rate, eps=config.adam_eps),
+        )
+
+    # ------------------------------------------------------------------ init
+    def init_params(self, key: jax.Array) -> dict:
+        policy_key, value_key = jax.random.split(key)
+        obs = jnp.zeros((1, 1, self.env.observation_size))
+        starts = jnp.ones((1, 1), bool)
+        return {
+            "policy": self.policy.init(policy_key, self.policy.initial_carry((1,)), obs, starts),
+            "log_std": jnp.full((self.env.action_size,), self.config.init_log_std, jnp.float32),
+            "value": self.value.init(value_key, obs[0, 0]),
+        }
+
+    def init(self, key: jax.Array) -> TrainState:
+        n = self.config.num_envs
+        param_key, env_key, key = jax.random.split(key, 3)
+        params = self.init_params(param_key)
+        env_state = jax.vmap(self.env.reset)(jax.random.split(env_key, n))
+        actor = ActorState(
+            env_state=env_state,
+            carry=self.policy.initial_carry((n,)),
+            starts=jnp.ones((n,), bool),
+            counters=EpisodeCounters(jnp.zeros((n,)), jnp.zeros((n,), jnp.int32)),
+        )
+        return TrainState(
+            params=params,
+            opt_state=self.optimizer.init(params),
+            obs_stats=running_statistics.init_state(
+                specs.Array((self.env.observation_size,), jnp.float32)
+            ),
+            return_stats=running_statistics.init_state(specs.Array((), jnp.float32)),
+            discounted_return=jnp.zeros((n,)),
+            actor=actor,
+            recent_returns=jnp.zeros((RECENT_EPISODES,)),
+            episodes_finished=jnp.zeros((), jnp.int32),
+            key=key,
+            update_count=jnp.zeros((), jnp.int32),
+        )
+
+    # --------------------------------------------------------------- pieces
+    def normalize(self, obs_stats, obs: jax.Array) -> jax.Array:
+        if not self.config.normalize_observations:
+            return obs
+        return running_statistics.normalize(obs, obs_stats, max_abs_value=OBS_CLIP)
+
+    def scale_rewards(self, state: TrainState, traj: Trajectory):
+        """Rewards the learner sees [T, N]; returns (rewards, return_stats, discounted_return)."""
+        rewards = traj.rewards * self.config.reward_scale
+        if not self.config.normalize_rewards:
+            return rewards, state.return_stats, state.discounted_return
+        done = jnp.logical_or(traj.terminations, traj.truncations)
+
+        def accumulate(discounted, step):
+            reward, ended = step
+            discounted = discounted * self.config.gamma + reward
+            return jnp.where(ended, 0.0, discounted), discounted
+
+        discounted, returns = jax.lax.scan(accumulate, state.discounted_return, (rewards, done))
+        return_stats = running_statistics.update(state.return_stats, returns)
+        rewards = jnp.clip(rewards / return_stats.std, -REWARD_CLIP, REWARD_CLIP)
+        return rewards, return_stats, discounted
+
+    def record_episodes(self, state: TrainState, traj: Trajectory):
+        """Pushes the episodes finished in `traj` into the recent-returns ring buffer."""
+        done = jnp.logical_or(traj.terminations, traj.truncations).reshape(-1)
+        returns = traj.episode_returns.reshape(-1)
+        slot = (state.episodes_finished + jnp.cumsum(done) - 1) % RECENT_EPISODES
+        slot = jnp.where(done, slot, RECENT_EPISODES)  # out of range: dropped
+        recent = state.recent_returns.at[slot].set(returns, mode="drop")
+        return recent, state.episodes_finished + done.sum(dtype=jnp.int32)
+
+    def _minibatch_step(self, carry, batch: Minibatch):
+        params, opt_state = carry
+        grad_fn = jax.value_and_grad(ppo_loss, has_aux=True)
+        (loss, diagnostics), grads = grad_fn(
+            params, batch, self.policy.apply, self.value.apply, self.config
+        )
+        updates, opt_state = self.optimizer.update(grads, opt_state, params)
+        params = optax.apply_updates(params, updates)
+        return (params, opt_state), {"loss": loss, **diagnostics}
+
+    def _epoch(self, carry, key, data: Minibatch):
+        """One pass over the rollout in minibatches of whole environment sequences."""
+        c = self.config
+        order = jax.random.permutation(key, c.num_envs).reshape(
+            c.num_minibatches, c.envs_per_minibatch
+        )
+
+        def take(envs):
+            return Minibatch(
+                carry=jax.tree.map(lambda x: x[envs], data.carry),
+                **{
+                    name: getattr(data, name)[:, envs]
+                    for name in Minibatch._fields
+                    if name != "carry"
+                },
+            )
+
+        return jax.lax.scan(
+            lambda carry, envs: self._minibatch_step(carry, take(envs)), carry, order
+        )
+
+    # --------------------------------------------------------------- update
+    def update(self, state: TrainState) -> tuple[TrainState, dict[str, jax.Array]]:
+        """Collects one rollout per environment and runs the PPO epochs on it."""
+        c = self.config
+        key, reset_key, rollout_key, epoch_key = jax.random.split(state.key, 4)
+        actor = state.actor._replace(
+            env_state=jax.vmap(self.env.resample_reset)(
+                state.actor.env_state, jax.random.split(reset_key, c.num_envs)
+            )
+        )
+        normalize = lambda obs: self.normalize(state.obs_stats, obs)  # noqa: E731
+        actor, traj = collect_rollout(
+            self.env, self.policy.apply, normalize, state.params, actor, rollout_key,
+            c.rollout_length,
+        )
+        obs = normalize(traj.obs)
+        next_obs = normalize(traj.final_obs)
+        obs_stats = (
+            running_statistics.update(state.obs_stats, traj.obs)
+            if c.normalize_observations
+            else state.obs_stats
+        )
+        rewards, return_stats, discounted_return = self.scale_rewards(state, traj)
+
+        values = self.value.apply(state.params["value"], obs)
+        next_values = self.value.apply(state.params["value"], next_obs)
+        advantages, returns = compute_gae(
+            rewards, values, next_values, traj.terminations, traj.truncations,
+            c.gamma, c.gae_lambda,
+        )
+        data = Minibatch(
+            carry=state.actor.carry, obs=obs, starts=traj.starts, actions=traj.actions,
+            log_probs=traj.log_probs, values=values, advantages=advantages, returns=returns,
+        )
+        (params, opt_state), losses = jax.lax.scan(
+            lambda carry, k: self._epoch(carry, k, data),
+            (state.params, state.opt_state),
+            jax.random.split(epoch_key, c.num_epochs),
+        )
+        recent_returns, episodes_finished = self.record_episodes(state, traj)
+
+        done = jnp.logical_or(traj.terminations, traj.truncations)
+        finished = done.sum(dtype=jnp.int32)
+        metrics = {
+            "episodes": finished,
+            "episode_return": traj.episode_returns.sum() / jnp.maximum(finished, 1),
+            "episode_length": traj.episode_lengths.sum() / jnp.maximum(finished, 1),
+            "terminations": traj.terminations.sum(dtype=jnp.int32),
+            **jax.tree.map(jnp.mean, losses),
+            "log_std": params["log_std"].mean(),
+        }
+        new_state = TrainState(
+            params=params,
+            opt_state=opt_state,
+            obs_stats=obs_stats,
+            return_stats=return_stats,
+            discounted_return=discounted_return,
+            actor=actor,
+            recent_returns=recent_returns,
+            episodes_finished=episodes_finished,
+            key=key,
+            update_count=state.update_count + 1,
+        )
+        return new_state, metrics
+
+    def run_chunk(self, state: TrainState, num_updates: jax.Array):
+        """Runs `updates_per_chunk` update slots, the first `num_updates` of them for real.
+
+        `num_updates` is a traced scalar shared by all seeds, so the last, partial
+        chunk of a run uses the same compiled program (skipped slots are a real
+        `lax.cond` branch, not computed). Metrics are [updates_per_chunk].
+        """
+        metric_shapes = jax.eval_shape(self.update, state)[1]
+
+        def skip(state):
+            return state, jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), metric_shapes)
+
+        def slot(state, index):
+            return jax.lax.cond(index < num_updates, self.update, skip, state)
+
+        return jax.lax.scan(slot, state, jnp.arange(self.config.updates_per_chunk))

@@ -1,0 +1,125 @@
+"""The run directory: files a person and a program can read, written as training goes.
+
+    RUN_DIR/config.yaml     the fully resolved config
+    RUN_DIR/metrics.csv     one row per (update, seed), appended after every chunk
+    RUN_DIR/summary.json    totals and the paper's Table-1 metrics, written at the end
+    RUN_DIR/tensorboard/seed_<s>/   TensorBoard event files of the same curves
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import pathlib
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import yaml
+
+from pi_jax.config import Config
+
+METRIC_COLUMNS = (
+    "episode_return", "episode_length", "episodes", "terminations", "loss",
+    "policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction", "log_std",
+)
+CSV_COLUMNS = ("update", "env_steps", "seed", *METRIC_COLUMNS, "wall_seconds")
+
+
+def write_atomic(path: pathlib.Path, text: str) -> None:
+    """Writes `text` so that `path` is either the old file or the whole new one."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def default_run_dir(config: Config, timestamp: str) -> pathlib.Path:
+    return pathlib.Path("runs") / f"{config.env}-{config.policy}-{timestamp}"
+
+
+class RunWriter:
+    """Appends metrics rows, TensorBoard scalars and the summary of one run."""
+
+    def __init__(self, run_dir: pathlib.Path, config: Config, tensorboard: bool = True):
+        self.run_dir = pathlib.Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.config = config
+        write_atomic(self.run_dir / "config.yaml", yaml.safe_dump(config.to_dict(), sort_keys=False))
+        self._csv_file = open(self.run_dir / "metrics.csv", "w", newline="")
+        self._csv = csv.writer(self._csv_file)
+        self._csv.writerow(CSV_COLUMNS)
+        self._csv_file.flush()
+        self._tensorboard = []
+        if tensorboard:
+            from tensorboardX import SummaryWriter
+
+            self._tensorboard = [
+                SummaryWriter(str(self.run_dir / "tensorboard" / f"seed_{seed}"))
+                for seed in range(1, config.seeds + 1)
+            ]
+
+    def append(self, first_update: int, metrics: Mapping[str, np.ndarray], wall_seconds: float):
+        """Writes rows for metrics of shape [S, K]: K updates from `first_update` (1-based)."""
+        num_seeds, num_updates = np.asarray(metrics["episodes"]).shape
+        for k in range(num_updates):
+            update = first_update + k
+            env_steps = update * self.config.steps_per_update
+            for s in range(num_seeds):
+                values = {name: float(np.asarray(metrics[name])[s, k]) for name in METRIC_COLUMNS}
+                if values["episodes"] == 0:
+                    values["episode_return"] = values["episode_length"] = math.nan
+                self._csv.writerow(
+                    [update, env_steps, s + 1]
+                    + [_format(values[name]) for name in METRIC_COLUMNS]
+                    + [f"{wall_seconds:.2f}"]
+                )
+                if self._tensorboard:
+                    board = self._tensorboard[s]
+                    for name, value in values.items():
+                        if not math.isnan(value):
+                            board.add_scalar(f"train/{name}", value, env_steps)
+        self._csv_file.flush()
+        for board in self._tensorboard:
+            board.flush()
+
+    def write_summary(self, summary: Mapping[str, Any]) -> None:
+        write_atomic(self.run_dir / "summary.json", json.dumps(_jsonable(summary), indent=2) + "\n")
+
+    def close(self) -> None:
+        self._csv_file.close()
+        for board in self._tensorboard:
+            board.close()
+
+
+def _format(value: float) -> str:
+    if math.isnan(value):
+        return ""
+    return str(int(value)) if float(value).is_integer() and abs(value) < 1e15 else f"{value:.6g}"
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        return None if math.isnan(float(value)) else float(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def read_metrics(run_dir: str | pathlib.Path) -> list[dict[str, Any]]:
+    """Reads metrics.csv back as a list of dicts (empty cells become NaN)."""
+    with open(pathlib.Path(run_dir) / "metrics.csv", newline="") as f:
+        return [
+            {k: (float(v) if v != "" else math.nan) for k, v in row.items()}
+            for row in csv.DictReader(f)
+        ]
+
+
+def table_metrics(curve: Sequence[float]) -> float:
+    """Mean of the finite points of a learning curve (NaN when there are none)."""
+    finite = [x for x in curve if not math.isnan(x)]
+    return float(np.mean(finite)) if finite else math.nan
