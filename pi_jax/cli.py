@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import os
 import pathlib
 import sys
 
@@ -66,6 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as error:
         parser.exit(2, f"train.py: error: {error}\n")
 
+    # Reuse compiled programs across runs of the same config (jax's persistent cache).
+    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(pathlib.Path.home() / ".cache" / "pi_jax" / "xla"))
     from pi_jax.experiment import train  # imports jax: only once the input is known good
 
     train(config, run_dir, progress=not args.no_progress)

@@ -143,6 +143,8 @@ _HINTS = typing.get_type_hints(Config)
 def _coerce(name: str, value: Any) -> Any:
     """Checks and converts one value to the type of field `name`."""
     hint = _HINTS[name]
+    if hint in (int, float) and isinstance(value, str):
+        value = _number(value)  # YAML 1.1 reads `1e-3` (no dot) as a string
     if hint is bool:
         if isinstance(value, bool):
             return value
@@ -165,6 +167,13 @@ def _coerce(name: str, value: Any) -> Any:
         ):
             return tuple(value)
     raise ConfigError(f"config key {name!r} expects {_type_name(hint)}, got {value!r}")
+
+
+def _number(text: str) -> Any:
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def _type_name(hint: Any) -> str:

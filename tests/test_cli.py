@@ -1,0 +1,92 @@
+"""train.py: bad input fails fast with one line and status 2; a tiny run writes the run directory."""
+
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+import pathlib
+
+import pytest
+import yaml
+
+from pi_jax.cli import main
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--env", "pong"], "unknown env 'pong'; valid envs: ant, halfcheetah, hopper"),
+        (["--policy", "gru"], "unknown policy 'gru'; valid policies: pi, mlp, scn, linear, nonlinear, lstm"),
+        (["--seeds", "0"], "seeds must be at least 1"),
+        (["--steps", "0"], "total_steps must be at least 1"),
+        (["--set", "num_envs=24"], "num_envs (24) must be divisible by num_minibatches (32)"),
+        (["--set", "learning_rat=1"], "unknown config key 'learning_rat'"),
+        (["--config", "/no/such/file.yaml"], "cannot read config file '/no/such/file.yaml'"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(argv, message, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert err.count("\n") == 1
+
+
+def test_existing_run_dir_is_refused(tmp_path, capsys):
+    (tmp_path / "metrics.csv").write_text("precious\n")
+    with pytest.raises(SystemExit) as info:
+        main(["--run-dir", str(tmp_path)])
+    assert info.value.code == 2
+    assert "already exists" in capsys.readouterr().err
+    assert (tmp_path / "metrics.csv").read_text() == "precious\n"
+
+
+def test_bad_input_fails_before_importing_jax():
+    """The error comes from the real script, fast: nothing is compiled or even imported."""
+    code = "import sys, runpy; sys.argv = ['train.py', '--env', 'pong']\ntry:\n  runpy.run_path('train.py', run_name='__main__')\nexcept SystemExit as e:\n  print('jax' in sys.modules, e.code)"
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert out.stdout.split() == ["False", "2"], out.stderr
+
+
+def test_tiny_run_writes_config_metrics_summary_and_tensorboard(tiny_config, tmp_path):
+    run_dir = tmp_path / "run"
+    proc = subprocess.run(
+        [sys.executable, "train.py", "--config", "tiny", "--run-dir", str(run_dir), "--no-progress"],
+        cwd=ROOT, capture_output=True, text=True, timeout=600, env={**os.environ},
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+    saved = yaml.safe_load((run_dir / "config.yaml").read_text())
+    assert saved == tiny_config.to_dict()
+
+    with open(run_dir / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    c = tiny_config
+    assert len(rows) == c.num_updates * c.seeds
+    assert [(int(r["update"]), int(r["seed"])) for r in rows] == [
+        (u, s) for u in range(1, c.num_updates + 1) for s in range(1, c.seeds + 1)
+    ]
+    assert int(rows[-1]["env_steps"]) == c.env_steps_per_seed
+    for column in ("episode_return", "episode_length", "loss", "policy_loss", "value_loss", "entropy"):
+        assert all(math.isfinite(float(r[column])) for r in rows if r["episodes"] != "0"), column
+
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["status"] == "completed"
+    assert (summary["env"], summary["policy"], summary["seeds"]) == ("inverted_pendulum", "pi", [1, 2])
+    assert summary["env_steps_per_seed"] == c.env_steps_per_seed
+    assert summary["env_steps_per_second"] > 0 and summary["compile_seconds"] > 0
+    assert summary["param_counts"]["policy"] > summary["param_counts"]["value"] > 0
+    # average_reward is the mean of each seed's learning curve from metrics.csv.
+    for seed in ("1", "2"):
+        curve = [float(r["episode_return"]) for r in rows if r["seed"] == seed and r["episode_return"]]
+        assert summary["per_seed"][seed]["average_reward"] == pytest.approx(sum(curve) / len(curve), rel=1e-5)
+        assert 0 < summary["per_seed"][seed]["final_reward"] <= c.episode_length
+    assert summary["mean"]["average_reward"] == pytest.approx(
+        (summary["per_seed"]["1"]["average_reward"] + summary["per_seed"]["2"]["average_reward"]) / 2
+    )
+    assert len(list((run_dir / "tensorboard").glob("seed_*/events.out.tfevents.*"))) == 2

@@ -1,0 +1,37 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pi_jax.config import TASKS
+from pi_jax.envs import Env
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_every_task_builds_by_name(task):
+    env = Env(task)
+    assert env.observation_size > 0 and env.action_size > 0
+    assert env.backend == ("generalized" if task == "swimmer" else "mjx")
+
+
+def test_time_limit_truncates_resets_and_keeps_the_final_observation():
+    env = Env("inverted_pendulum", episode_length=3)
+
+    def run(key):
+        state = env.reset(key)
+
+        def step(state, _):
+            new_state, info = env.step(state, jnp.zeros(env.action_size))
+            return new_state, (info, new_state.obs, new_state.steps)
+
+        return state, jax.lax.scan(step, state, None, length=7)[1]
+
+    first, (info, obs, steps) = jax.jit(run)(jax.random.PRNGKey(0))
+    # The pendulum starts near upright; with no force it does not fall in 7 steps.
+    np.testing.assert_array_equal(info.terminated, np.zeros(7, bool))
+    np.testing.assert_array_equal(info.truncated, np.arange(1, 8) % 3 == 0)
+    np.testing.assert_array_equal(steps, [1, 2, 0, 1, 2, 0, 1])
+    # After a truncation the episode restarts from the reset state; final_obs is the last one.
+    np.testing.assert_allclose(obs[2], first.obs, atol=1e-6)
+    assert float(jnp.abs(info.final_obs[2] - first.obs).max()) > 1e-6
+    np.testing.assert_allclose(info.final_obs[0], obs[0], atol=1e-6)

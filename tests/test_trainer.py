@@ -1,0 +1,91 @@
+"""The compiled program: recurrent consistency, seeds under vmap, determinism, learning."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pi_jax.envs import Env
+from pi_jax.experiment import build_program, seed_keys, train
+from pi_jax.ppo.losses import gaussian
+from pi_jax.ppo.rollout import collect_rollout
+from pi_jax.ppo.trainer import PPOTrainer
+
+
+def test_loss_replays_the_rollout_exactly(tiny_config):
+    """Re-running the stored sequence from the stored carry gives the acting log-probs.
+
+    This checks that the carry at the start of a rollout is what is stored, that
+    it is reset at every episode start in both places, and that nothing else
+    leaks between steps. Short episodes give terminations and truncations.
+    """
+    config = tiny_config.replace(seeds=1, episode_length=6, rollout_length=24)
+    trainer = PPOTrainer(config, Env(config.env, config.backend, config.episode_length))
+
+    def two_rollouts(key):
+        state = trainer.init(key)
+        params = jax.tree.map(lambda p: p + 0.2 * jnp.sin(jnp.arange(p.size).reshape(p.shape)), state.params)
+        normalize = lambda obs: trainer.normalize(state.obs_stats, obs)  # noqa: E731
+        actor, _ = collect_rollout(trainer.env, trainer.policy.apply, normalize, params, state.actor, key, 24)
+        carry_at_start = actor.carry
+        _, traj = collect_rollout(trainer.env, trainer.policy.apply, normalize, params, actor, key, 24)
+        _, mean = trainer.policy.apply(params["policy"], carry_at_start, normalize(traj.obs), traj.starts)
+        replayed = gaussian(mean, params["log_std"]).log_prob(traj.actions).sum(-1)
+        return traj, replayed, carry_at_start
+
+    traj, replayed, carry = jax.jit(two_rollouts)(jax.random.PRNGKey(3))
+    assert bool(traj.truncations.any()) and bool(traj.terminations.any())
+    assert float(jnp.abs(carry[0][1]).max()) > 1e-3  # a real, non-zero carry was carried over
+    np.testing.assert_allclose(replayed, traj.log_probs, rtol=1e-5, atol=1e-5)
+
+
+@pytest.fixture(scope="module")
+def single_seed_program(tiny_config):
+    return build_program(tiny_config.replace(seeds=1))
+
+
+def train_alone(program, config, seed):
+    state = program.init(seed_keys(seed)[seed - 1 :])
+    done = 0
+    while done < config.num_updates:
+        n = min(config.updates_per_chunk, config.num_updates - done)
+        state, _ = program.chunk(state, jnp.int32(n))
+        done += n
+    return state
+
+
+def test_vmapped_seed_equals_the_seed_trained_alone(tiny_config, tiny_run, single_seed_program):
+    _, vmapped, _ = tiny_run
+    alone = train_alone(single_seed_program, tiny_config, seed=2)
+    assert int(alone.update_count[0]) == tiny_config.num_updates
+    for a, b in zip(jax.tree.leaves(alone.params), jax.tree.leaves(vmapped.params)):
+        np.testing.assert_allclose(a[0], b[1], rtol=1e-4, atol=1e-5)
+    # ...and the two seeds of the vmapped run did learn different things.
+    leaf = jax.tree.leaves(vmapped.params["policy"])[0]
+    assert float(jnp.abs(leaf[0] - leaf[1]).max()) > 1e-4
+
+
+def test_the_same_seed_twice_is_identical(tiny_config, single_seed_program):
+    first = train_alone(single_seed_program, tiny_config, seed=1)
+    second = train_alone(single_seed_program, tiny_config, seed=1)
+    for a, b in zip(jax.tree.leaves(first), jax.tree.leaves(second)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_pi_learns_inverted_pendulum(tmp_path):
+    """A random policy keeps the pole up for about 5 steps; PPO with `pi` must do far better."""
+    from pi_jax import config as config_lib
+
+    config = config_lib.from_dict(
+        {
+            "env": "inverted_pendulum", "policy": "pi", "seeds": 1, "total_steps": 40_000,
+            "num_envs": 16, "rollout_length": 64, "num_minibatches": 4, "num_epochs": 4,
+            "learning_rate": 1e-3, "updates_per_chunk": 10,
+        }
+    )
+    _, summary = train(config, tmp_path / "run", progress=False, tensorboard=False)
+    first_returns = summary["per_seed"]["1"]
+    assert first_returns["final_reward"] > 200, summary
+    assert not math.isnan(first_returns["average_reward"])
