@@ -67,7 +67,7 @@ class Config:
     """Passes over each rollout."""
     num_minibatches: int = 32
     """Minibatches per epoch; must divide `num_envs`."""
-    updates_per_chunk: int = 8
+    updates_per_chunk: int = 4
     """Updates per compiled call; the host logs and shows progress between calls."""
 
     # --- PPO
