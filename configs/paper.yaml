@@ -12,6 +12,8 @@ rollout_length: 64
 num_epochs: 10
 num_minibatches: 32
 updates_per_chunk: 4
+checkpoint_every: 20
+keep_checkpoints: 3
 learning_rate: 3.0e-4
 adam_eps: 1.0e-8
 anneal_learning_rate: true

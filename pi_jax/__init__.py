@@ -18,3 +18,13 @@ if "xla_cpu_enable_concurrency_optimized_scheduler" not in _os.environ.get("XLA_
     _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + " " + _XLA_WORKAROUND).strip()
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name):
+    # `pi_jax.load_policy` without importing jax for `import pi_jax` alone (the CLI
+    # checks its input before jax is imported).
+    if name == "load_policy":
+        from pi_jax.policy import load_policy
+
+        return load_policy
+    raise AttributeError(f"module 'pi_jax' has no attribute {name!r}")

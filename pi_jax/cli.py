@@ -24,8 +24,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seeds", type=int, help="train seeds 1..N together (default: from the config)")
     parser.add_argument("--steps", type=int, help="env steps per seed (default: from the config)")
     parser.add_argument(
-        "--config", default=DEFAULT_PRESET,
-        help="a YAML file, or the name of a preset in configs/ (default: paper)",
+        "--config", help="a YAML file, or the name of a preset in configs/ (default: paper)",
+    )
+    parser.add_argument(
+        "--resume", metavar="RUN_DIR",
+        help="continue RUN_DIR from its latest checkpoint (its saved config; --steps may extend it)",
     )
     parser.add_argument("--run-dir", help="where to write the run (default: runs/<env>-<policy>-<time>/)")
     parser.add_argument(
@@ -36,8 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def resolve_config(args: argparse.Namespace) -> config_lib.Config:
-    """The preset, then the flags, then --set overrides; validated once."""
+def requested_values(args: argparse.Namespace) -> dict:
+    """The config keys set on the command line by flags, then by --set."""
     values = {}
     for flag, key in (("env", "env"), ("policy", "policy"), ("seeds", "seeds"), ("steps", "total_steps")):
         if getattr(args, flag) is not None:
@@ -45,7 +48,53 @@ def resolve_config(args: argparse.Namespace) -> config_lib.Config:
     for text in args.overrides:
         key, value = config_lib.parse_override(text)
         values[key] = value
-    return config_lib.from_dict(values, base=config_lib.load(args.config))
+    return values
+
+
+def resolve_config(args: argparse.Namespace) -> config_lib.Config:
+    """The preset, then the flags, then --set overrides; validated once."""
+    return config_lib.from_dict(requested_values(args), base=config_lib.load(args.config or DEFAULT_PRESET))
+
+
+RESUMABLE_CHANGES = ("total_steps",)
+"""Keys that may differ from a run's saved config when it is resumed."""
+
+
+def resume_config(args: argparse.Namespace, run_dir: pathlib.Path) -> config_lib.Config:
+    """The saved config of `run_dir`, with the allowed changes; refuses contradictions."""
+    saved_path = run_dir / "config.yaml"
+    if not saved_path.is_file():
+        raise ConfigError(f"{str(run_dir)!r} is not a pi_jax run directory (no config.yaml)")
+    saved = config_lib.load(saved_path)
+    requested = requested_values(args)
+    if args.config:
+        requested = {**config_lib.load(args.config).to_dict(), **requested}
+    checked = config_lib.from_dict(requested, base=saved)  # validates and converts types
+    for key in requested:
+        if key not in RESUMABLE_CHANGES and getattr(checked, key) != getattr(saved, key):
+            raise ConfigError(
+                f"cannot resume {str(run_dir)!r} with {key}={getattr(checked, key)!r}: "
+                f"the run was trained with {key}={getattr(saved, key)!r}"
+            )
+    return checked
+
+
+def check_resumable(run_dir: pathlib.Path, config: config_lib.Config) -> None:
+    """The run has a readable latest checkpoint written by the same config."""
+    from pi_jax import checkpoints
+
+    mngr = checkpoints.manager(run_dir, create=False) if checkpoints.checkpoint_dir(run_dir).is_dir() else None
+    if mngr is None:
+        raise ConfigError(f"no checkpoint in {checkpoints.checkpoint_dir(run_dir)}; nothing to resume")
+    step = checkpoints.resolve_step(mngr, None)
+    meta_config = config_lib.from_dict(checkpoints.restore_meta(mngr, step)["config"])
+    mngr.close()
+    for key in config_lib.FIELDS:
+        if key not in RESUMABLE_CHANGES and getattr(meta_config, key) != getattr(config, key):
+            raise ConfigError(
+                f"checkpoint {step} of {str(run_dir)!r} was written with {key}={getattr(meta_config, key)!r}, "
+                f"but config.yaml says {getattr(config, key)!r}"
+            )
 
 
 def check_run_dir(run_dir: pathlib.Path) -> None:
@@ -53,26 +102,39 @@ def check_run_dir(run_dir: pathlib.Path) -> None:
         raise ConfigError(f"run directory {str(run_dir)!r} already exists and is not empty; choose another --run-dir")
 
 
+def choose_run(args: argparse.Namespace) -> tuple[config_lib.Config, pathlib.Path]:
+    """The validated config and run directory of this command; ConfigError if unusable."""
+    if args.resume:
+        if args.run_dir:
+            raise ConfigError("--resume continues RUN_DIR in place; do not give --run-dir as well")
+        run_dir = pathlib.Path(args.resume)
+        config = resume_config(args, run_dir)
+        check_resumable(run_dir, config)
+        return config, run_dir
+    config = resolve_config(args)
+    if args.run_dir:
+        run_dir = pathlib.Path(args.run_dir)
+    else:
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+        run_dir = pathlib.Path("runs") / f"{config.env}-{config.policy}-{stamp}"
+    check_run_dir(run_dir)
+    return config, run_dir
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        config = resolve_config(args)
-        if args.run_dir:
-            run_dir = pathlib.Path(args.run_dir)
-        else:
-            stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-            run_dir = pathlib.Path("runs") / f"{config.env}-{config.policy}-{stamp}"
-        check_run_dir(run_dir)
-    except ConfigError as error:
-        parser.exit(2, f"train.py: error: {error}\n")
-
-    # Reuse compiled programs across runs of the same config (jax's persistent cache).
+    # Reuse compiled programs across runs of the same config (jax's persistent cache);
+    # jax reads this when it is first imported.
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(pathlib.Path.home() / ".cache" / "pi_jax" / "xla"))
-    from pi_jax.experiment import train  # imports jax: only once the input is known good
+    try:
+        config, run_dir = choose_run(args)
+        from pi_jax.experiment import train  # imports jax: only once the input is known good
 
-    train(config, run_dir, progress=not args.no_progress)
-    return 0
+        _, summary = train(config, run_dir, resume=bool(args.resume), progress=not args.no_progress)
+    except ConfigError as error:  # bad input, or a checkpoint that cannot be read
+        parser.exit(2, f"train.py: error: {error}\n")
+    return 1 if summary["status"] == "diverged" else 0
 
 
 if __name__ == "__main__":

@@ -69,6 +69,10 @@ class Config:
     """Minibatches per epoch; must divide `num_envs`."""
     updates_per_chunk: int = 4
     """Updates per compiled call; the host logs and shows progress between calls."""
+    checkpoint_every: int = 20
+    """Save a checkpoint every this many updates (at the next chunk end), and at the end."""
+    keep_checkpoints: int = 3
+    """How many of the newest checkpoints to keep."""
 
     # --- PPO
     learning_rate: float = 3e-4
@@ -241,6 +245,7 @@ def validated(config: Config) -> Config:
     for name in (
         "seeds", "total_steps", "num_envs", "rollout_length", "num_epochs",
         "num_minibatches", "updates_per_chunk", "episode_length",
+        "checkpoint_every", "keep_checkpoints",
         "lstm_hidden_size", "lstm_layers", "lstm_head_size",
     ):
         _check(getattr(c, name) >= 1, f"{name} must be at least 1, got {getattr(c, name)}")

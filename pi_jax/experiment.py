@@ -1,15 +1,17 @@
 """The training driver: builds the compiled program and runs it chunk by chunk.
 
-Host-side work (progress, files) happens only between compiled chunks of
-`config.updates_per_chunk` updates, never per environment step.
+Host-side work (progress, files, checkpoints) happens only between compiled
+chunks of `config.updates_per_chunk` updates, never per environment step.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import pathlib
 import resource
+import signal
 import sys
 import time
 from typing import Any
@@ -18,11 +20,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from pi_jax import checkpoints
 from pi_jax.config import Config
-from pi_jax.envs import Env
+from pi_jax.envs import Env, resolve_backend
 from pi_jax.networks import param_count
 from pi_jax.ppo.trainer import RECENT_EPISODES, PPOTrainer, TrainState
-from pi_jax.run_dir import RunWriter
+from pi_jax.run_dir import RunWriter, read_metrics
 
 
 def seed_keys(num_seeds: int) -> jax.Array:
@@ -32,11 +35,15 @@ def seed_keys(num_seeds: int) -> jax.Array:
 
 @dataclasses.dataclass
 class Program:
-    """The compiled pieces of one config: `init(keys)` and `chunk(state, num_updates)`."""
+    """The pieces of one config: `init(keys [S, 2])` and `chunk(state, num_updates)`, jitted."""
 
     trainer: PPOTrainer
     init: Any
     chunk: Any
+
+    def abstract_state(self, num_seeds: int):
+        """Shapes and dtypes of the [S]-seed TrainState, without computing it."""
+        return jax.eval_shape(self.init, seed_keys(num_seeds))
 
 
 def build_program(config: Config) -> Program:
@@ -49,8 +56,6 @@ def build_program(config: Config) -> Program:
 
 def resolve(config: Config) -> Config:
     """The config as it will actually run (e.g. swimmer's backend)."""
-    from pi_jax.envs import resolve_backend
-
     return config.replace(backend=resolve_backend(config.env, config.backend))
 
 
@@ -70,15 +75,49 @@ def peak_memory_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+class LearningCurves:
+    """Per-seed running sums of the learning curve, for `average_reward`, plus the latest point."""
+
+    def __init__(self, num_seeds: int):
+        self.sums = np.zeros(num_seeds)
+        self.points = np.zeros(num_seeds)
+        self.latest = np.full(num_seeds, math.nan)
+
+    def add(self, episode_return: np.ndarray, has_episodes: np.ndarray) -> None:
+        """Adds K updates of [S, K] means (only where an episode finished)."""
+        self.sums += np.where(has_episodes, np.asarray(episode_return, np.float64), 0.0).sum(1)
+        self.points += has_episodes.sum(1)
+        for s, row in enumerate(has_episodes):
+            finished = np.flatnonzero(row)
+            if finished.size:
+                self.latest[s] = episode_return[s, finished[-1]]
+
+    @classmethod
+    def from_metrics_file(cls, run_dir: pathlib.Path, num_seeds: int) -> "LearningCurves":
+        """Rebuilds the sums from metrics.csv (when resuming a run)."""
+        curves = cls(num_seeds)
+        for row in read_metrics(run_dir):
+            if row["episodes"] > 0:
+                s = int(row["seed"]) - 1
+                value = float(np.float32(row["episode_return"]))  # the float32 the program returned
+                curves.sums[s] += value
+                curves.points[s] += 1
+                curves.latest[s] = value
+        return curves
+
+    def average(self) -> np.ndarray:
+        return np.where(self.points > 0, self.sums / np.maximum(self.points, 1), math.nan)
+
+
 class Progress:
     """A tqdm bar over env steps (all seeds), with the latest return per seed."""
 
-    def __init__(self, total_steps: int, enabled: bool):
+    def __init__(self, total_steps: int, done_steps: int, enabled: bool):
         from tqdm.auto import tqdm
 
         self.bar = tqdm(
-            total=total_steps, unit="step", unit_scale=True, dynamic_ncols=True,
-            disable=not enabled, file=sys.stderr, desc="training",
+            total=total_steps, initial=done_steps, unit="step", unit_scale=True,
+            dynamic_ncols=True, disable=not enabled, file=sys.stderr, desc="training",
         )
 
     def update(self, steps: int, latest_returns: np.ndarray) -> None:
@@ -90,77 +129,133 @@ class Progress:
         self.bar.close()
 
 
+class StopRequests:
+    """Turns SIGINT/SIGTERM into a request to stop after the current chunk.
+
+    The compiled chunk is left to finish (its input buffers are donated, so
+    abandoning it would lose the state); a second Ctrl-C stops at once.
+    """
+
+    def __init__(self):
+        self.requested: str | None = None
+
+    def _handle(self, signum, frame):
+        if self.requested is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.requested = signal.Signals(signum).name
+        print(f"\npi_jax: {self.requested} received; saving after the current chunk "
+              "(Ctrl-C again to stop at once)", file=sys.stderr, flush=True)
+
+    @contextlib.contextmanager
+    def installed(self):
+        import threading
+
+        if threading.current_thread() is not threading.main_thread():
+            yield self
+            return
+        previous = {sig: signal.signal(sig, self._handle) for sig in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield self
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+
+
+def all_finite(tree) -> bool:
+    return all(bool(np.isfinite(np.asarray(x)).all()) for x in jax.tree.leaves(tree))
+
+
 def train(
     config: Config,
     run_dir: str | pathlib.Path,
     *,
+    resume: bool = False,
     progress: bool = True,
     tensorboard: bool = True,
+    stop_after_updates: int | None = None,
     log=print,
 ) -> tuple[TrainState, dict[str, Any]]:
-    """Trains `config.seeds` seeds in one program; writes the run directory.
+    """Trains seeds 1..config.seeds in one program and writes the run directory.
 
-    Returns the final TrainState (leading seed axis [S]) and the summary dict.
+    With `resume`, continues `run_dir` from its latest checkpoint (the caller has
+    checked that `config` matches it). `stop_after_updates` stops the run as an
+    interrupt would, after that many updates in total (for tests and
+    experiments). Returns the final TrainState (leading seed axis [S]) and the summary.
     """
     config = resolve(config)
+    run_dir = pathlib.Path(run_dir)
     start = time.perf_counter()
     program = build_program(config)
-    writer = RunWriter(pathlib.Path(run_dir), config, tensorboard=tensorboard)
+    env = program.trainer.env
+    mngr = checkpoints.manager(run_dir, keep=config.keep_checkpoints, create=not resume)
+    compile_start = time.perf_counter()
+    if resume:  # read everything first: a bad checkpoint must leave the run directory untouched
+        done_updates = checkpoints.resolve_step(mngr, None)
+        state = checkpoints.restore_train_state(mngr, done_updates, program.abstract_state(config.seeds))
+        curves = LearningCurves.from_metrics_file(run_dir, config.seeds)
+    else:
+        done_updates = 0
+        state = program.init(seed_keys(config.seeds))
+        curves = LearningCurves(config.seeds)
+    writer = RunWriter(run_dir, config, tensorboard=tensorboard,
+                       resume_after_update=done_updates if resume else None)
     log(
         f"pi_jax: {config.env} ({config.backend}) / {config.policy}, {config.seeds} seed(s), "
         f"{config.num_updates} updates of {config.num_envs} envs x {config.rollout_length} steps "
-        f"per seed -> {writer.run_dir}"
+        f"per seed -> {run_dir}" + (f" (resuming after update {done_updates})" if resume else "")
     )
     try:
         log("compiling the training program (MJX on a CPU takes a minute)...")
-        compile_start = time.perf_counter()
-        state = program.init(seed_keys(config.seeds))
         chunk = program.chunk.lower(state, jnp.int32(config.updates_per_chunk)).compile()
         compile_seconds = time.perf_counter() - compile_start
 
-        per_seed_curve_sum = np.zeros(config.seeds)
-        per_seed_curve_points = np.zeros(config.seeds)
-        latest = np.full(config.seeds, math.nan)
-        bar = Progress(config.num_updates * config.steps_per_update * config.seeds, progress)
-        run_seconds = 0.0
-        done_updates = 0
-        status = "running"
-        try:
-            while done_updates < config.num_updates:
-                n = min(config.updates_per_chunk, config.num_updates - done_updates)
-                chunk_start = time.perf_counter()
-                state, metrics = chunk(state, jnp.int32(n))
-                metrics = jax.tree.map(lambda x: np.asarray(x)[:, :n], jax.device_get(metrics))
-                run_seconds += time.perf_counter() - chunk_start
+        def save(state) -> int:
+            return checkpoints.save(mngr, state, config, env.observation_size, env.action_size)
 
-                writer.append(done_updates + 1, metrics, time.perf_counter() - start)
-                has_episodes = metrics["episodes"] > 0
-                per_seed_curve_sum += np.where(has_episodes, metrics["episode_return"], 0).sum(1)
-                per_seed_curve_points += has_episodes.sum(1)
-                for s in range(config.seeds):
-                    finished = np.flatnonzero(has_episodes[s])
-                    if finished.size:
-                        latest[s] = metrics["episode_return"][s, finished[-1]]
-                done_updates += n
-                bar.update(n * config.steps_per_update * config.seeds, latest)
-                if not np.all(np.isfinite(metrics["loss"])):
-                    status = "diverged"
-                    log(f"pi_jax: the loss became NaN or infinite by update {done_updates}; stopping")
-                    break
-            else:
-                status = "completed"
-        except KeyboardInterrupt:
-            status = "interrupted"
-            log(f"pi_jax: interrupted after {done_updates} updates; metrics so far are in {writer.run_dir}")
-        finally:
-            bar.close()
+        last_saved = done_updates if resume else None
+        steps_per_round = config.steps_per_update * config.seeds
+        bar = Progress(config.num_updates * steps_per_round, done_updates * steps_per_round, progress)
+        run_seconds, run_updates, status = 0.0, 0, "completed"
+        target = min(config.num_updates, stop_after_updates or config.num_updates)
+        stops = StopRequests()
+        with stops.installed():
+            try:
+                while done_updates < target:
+                    n = min(config.updates_per_chunk, target - done_updates)
+                    chunk_start = time.perf_counter()
+                    new_state, metrics = chunk(state, jnp.int32(n))
+                    metrics = jax.tree.map(lambda x: np.asarray(x)[:, :n], jax.device_get(metrics))
+                    run_seconds += time.perf_counter() - chunk_start
+                    if not (all_finite(metrics["loss"]) and all_finite(new_state.params)):
+                        # The previous state was donated to the chunk; the diverged one is
+                        # kept in memory for the summary but never saved.
+                        state, status = new_state, "diverged"
+                        log(f"pi_jax: NaN or infinity in the loss or parameters within updates "
+                            f"{done_updates + 1}-{done_updates + n}; stopped. The last good checkpoint "
+                            f"is update {last_saved}" if last_saved else
+                            "pi_jax: NaN or infinity in the loss or parameters; stopped before any checkpoint")
+                        break
+                    state = new_state
+                    writer.append(done_updates + 1, metrics, time.perf_counter() - start)
+                    curves.add(metrics["episode_return"], metrics["episodes"] > 0)
+                    done_updates += n
+                    run_updates += n
+                    bar.update(n * steps_per_round, curves.latest)
+                    if done_updates // config.checkpoint_every > (done_updates - n) // config.checkpoint_every:
+                        last_saved = save(state)
+                    if stops.requested:
+                        break
+            finally:
+                bar.close()
+            if status != "diverged" and done_updates < config.num_updates:
+                status = "interrupted"
+            if status != "diverged" and last_saved != done_updates:
+                last_saved = save(state)
+        if status == "interrupted":
+            log(f"pi_jax: stopped after update {done_updates} of {config.num_updates}; "
+                f"checkpoint saved. Resume with: python train.py --resume {run_dir}")
 
-        average = np.where(
-            per_seed_curve_points > 0, per_seed_curve_sum / np.maximum(per_seed_curve_points, 1), math.nan
-        )
-        final = final_rewards(state)
         first = jax.tree.map(lambda x: x[0], state.params)
-        total_steps = done_updates * config.steps_per_update * config.seeds
         summary = {
             "status": status,
             "env": config.env,
@@ -171,30 +266,36 @@ def train(
             "env_steps_per_seed": done_updates * config.steps_per_update,
             "wall_seconds": time.perf_counter() - start,
             "compile_seconds": compile_seconds,
-            "env_steps_per_second": total_steps / run_seconds if run_seconds > 0 else math.nan,
+            "env_steps_per_second": run_updates * steps_per_round / run_seconds if run_seconds > 0 else math.nan,
             "peak_memory_mb": peak_memory_mb(),
             "param_counts": {
                 "policy": param_count(first["policy"]) + param_count(first["log_std"]),
                 "value": param_count(first["value"]),
             },
-            "per_seed": {
-                str(seed): {"average_reward": float(average[i]), "final_reward": float(final[i])}
-                for i, seed in enumerate(range(1, config.seeds + 1))
-            },
-            "mean": {
-                "average_reward": _nanmean(average),
-                "final_reward": _nanmean(final),
-            },
+            "latest_checkpoint": last_saved,
+            **table_metrics(curves.average(), final_rewards(state)),
         }
         writer.write_summary(summary)
     finally:
         writer.close()
+        mngr.close()
     log(
         f"pi_jax: {status}; {summary['env_steps_per_second']:.0f} env steps/s, compile "
         f"{compile_seconds:.0f} s, mean average reward {summary['mean']['average_reward']:.1f}, "
         f"final reward {summary['mean']['final_reward']:.1f}"
     )
     return state, summary
+
+
+def table_metrics(average: np.ndarray, final: np.ndarray) -> dict[str, Any]:
+    """The paper's Table-1 metrics, per seed and their mean over seeds."""
+    return {
+        "per_seed": {
+            str(s + 1): {"average_reward": float(average[s]), "final_reward": float(final[s])}
+            for s in range(len(average))
+        },
+        "mean": {"average_reward": _nanmean(average), "final_reward": _nanmean(final)},
+    }
 
 
 def _nanmean(values: np.ndarray) -> float:

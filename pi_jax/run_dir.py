@@ -13,7 +13,7 @@ import json
 import math
 import os
 import pathlib
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 import numpy as np
 import yaml
@@ -41,15 +41,26 @@ def default_run_dir(config: Config, timestamp: str) -> pathlib.Path:
 class RunWriter:
     """Appends metrics rows, TensorBoard scalars and the summary of one run."""
 
-    def __init__(self, run_dir: pathlib.Path, config: Config, tensorboard: bool = True):
+    def __init__(
+        self,
+        run_dir: pathlib.Path,
+        config: Config,
+        tensorboard: bool = True,
+        resume_after_update: int | None = None,
+    ):
+        """Starts a new run directory, or, with `resume_after_update`, continues one:
+        rows of later updates (written after that checkpoint) are dropped first."""
         self.run_dir = pathlib.Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.config = config
         write_atomic(self.run_dir / "config.yaml", yaml.safe_dump(config.to_dict(), sort_keys=False))
-        self._csv_file = open(self.run_dir / "metrics.csv", "w", newline="")
+        metrics_path = self.run_dir / "metrics.csv"
+        if resume_after_update is None:
+            write_atomic(metrics_path, ",".join(CSV_COLUMNS) + "\n")
+        else:
+            keep_metrics_until(metrics_path, resume_after_update)
+        self._csv_file = open(metrics_path, "a", newline="")
         self._csv = csv.writer(self._csv_file)
-        self._csv.writerow(CSV_COLUMNS)
-        self._csv_file.flush()
         self._tensorboard = []
         if tensorboard:
             from tensorboardX import SummaryWriter
@@ -95,7 +106,7 @@ class RunWriter:
 def _format(value: float) -> str:
     if math.isnan(value):
         return ""
-    return str(int(value)) if float(value).is_integer() and abs(value) < 1e15 else f"{value:.6g}"
+    return str(int(value)) if float(value).is_integer() and abs(value) < 1e15 else f"{value:.9g}"  # float32 round-trips
 
 
 def _jsonable(value: Any) -> Any:
@@ -110,6 +121,15 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def keep_metrics_until(path: pathlib.Path, last_update: int) -> None:
+    """Rewrites metrics.csv (atomically) without the rows of updates after `last_update`."""
+    lines = path.read_text().splitlines(keepends=True) if path.exists() else []
+    if not lines or lines[0].strip() != ",".join(CSV_COLUMNS):
+        lines = [",".join(CSV_COLUMNS) + "\n"] + lines[1:]
+    kept = [line for line in lines[1:] if line.strip() and int(line.split(",", 1)[0]) <= last_update]
+    write_atomic(path, "".join([lines[0], *kept]))
+
+
 def read_metrics(run_dir: str | pathlib.Path) -> list[dict[str, Any]]:
     """Reads metrics.csv back as a list of dicts (empty cells become NaN)."""
     with open(pathlib.Path(run_dir) / "metrics.csv", newline="") as f:
@@ -117,9 +137,3 @@ def read_metrics(run_dir: str | pathlib.Path) -> list[dict[str, Any]]:
             {k: (float(v) if v != "" else math.nan) for k, v in row.items()}
             for row in csv.DictReader(f)
         ]
-
-
-def table_metrics(curve: Sequence[float]) -> float:
-    """Mean of the finite points of a learning curve (NaN when there are none)."""
-    finite = [x for x in curve if not math.isnan(x)]
-    return float(np.mean(finite)) if finite else math.nan

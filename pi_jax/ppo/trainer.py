@@ -34,6 +34,13 @@ OBS_CLIP = 10.0
 REWARD_CLIP = 10.0
 
 
+def normalize_observations(obs: jax.Array, obs_stats, enabled: bool = True) -> jax.Array:
+    """What the networks see: (obs - mean) / std, clipped to +-OBS_CLIP; `obs` [..., obs_size]."""
+    if not enabled:
+        return obs
+    return running_statistics.normalize(obs, obs_stats, max_abs_value=OBS_CLIP)
+
+
 @struct.dataclass
 class TrainState:
     """Everything one seed's training carries from update to update."""
@@ -116,9 +123,7 @@ class PPOTrainer:
 
     # --------------------------------------------------------------- pieces
     def normalize(self, obs_stats, obs: jax.Array) -> jax.Array:
-        if not self.config.normalize_observations:
-            return obs
-        return running_statistics.normalize(obs, obs_stats, max_abs_value=OBS_CLIP)
+        return normalize_observations(obs, obs_stats, self.config.normalize_observations)
 
     def scale_rewards(self, state: TrainState, traj: Trajectory):
         """Rewards the learner sees [T, N]; returns (rewards, return_stats, discounted_return)."""

@@ -1,0 +1,132 @@
+"""Orbax checkpoints of a run: everything needed to continue, and the policy alone.
+
+    RUN_DIR/checkpoints/<update>/
+        train_state/   the whole TrainState of every seed (leading [S] axis): params,
+                       optimizer state, normalisation statistics, environment states,
+                       LSTM carries, episode counters, RNG keys, update counter
+        policy/        {"params": policy params and log-std, "obs_stats": ...}, [S]:
+                       what evaluation needs, restorable without building an env
+        meta/          JSON: update, env steps per seed, sizes, the resolved config
+
+Orbax writes each checkpoint into a temporary folder and renames it when complete,
+so the latest step listed is always a whole checkpoint; the newest
+`keep_checkpoints` are kept.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import orbax.checkpoint as ocp
+
+from pi_jax.config import Config, ConfigError
+
+CHECKPOINT_DIR = "checkpoints"
+
+
+class CheckpointError(ConfigError):
+    """A checkpoint that is missing, unreadable or does not match; one line for the user."""
+
+
+def checkpoint_dir(run_dir: str | pathlib.Path) -> pathlib.Path:
+    return pathlib.Path(run_dir) / CHECKPOINT_DIR
+
+
+def manager(run_dir: str | pathlib.Path, keep: int = 3, create: bool = True) -> ocp.CheckpointManager:
+    return ocp.CheckpointManager(
+        checkpoint_dir(run_dir).absolute(),
+        options=ocp.CheckpointManagerOptions(max_to_keep=keep, create=create),
+    )
+
+
+def policy_tree(state) -> dict[str, Any]:
+    """The part of a TrainState a deployed policy needs ([S] leading axis)."""
+    return {
+        "params": {"policy": state.params["policy"], "log_std": state.params["log_std"]},
+        "obs_stats": state.obs_stats,
+    }
+
+
+def _flat(tree) -> dict[str, Any]:
+    """{leaf index: leaf} without zero-size leaves (orbax refuses them; MJX has some)."""
+    leaves = jax.tree.leaves(tree)
+    return {f"{i:05d}": leaf for i, leaf in enumerate(leaves) if math.prod(leaf.shape) > 0}
+
+
+def _unflat(flat: dict[str, Any], abstract_tree):
+    """Inverse of `_flat` into the structure of `abstract_tree`; zero-size leaves come back empty."""
+    leaves, treedef = jax.tree.flatten(abstract_tree)
+    restored = [
+        flat[f"{i:05d}"] if math.prod(leaf.shape) > 0 else jnp.zeros(leaf.shape, leaf.dtype)
+        for i, leaf in enumerate(leaves)
+    ]
+    return jax.tree.unflatten(treedef, restored)
+
+
+def save(mngr: ocp.CheckpointManager, state, config: Config, obs_size: int, action_size: int) -> int:
+    """Saves `state` (all seeds) under its update count; returns that step. Blocks until written."""
+    step = int(jax.device_get(state.update_count)[0])
+    meta = {
+        "update": step,
+        "env_steps_per_seed": step * config.steps_per_update,
+        "observation_size": obs_size,
+        "action_size": action_size,
+        "config": config.to_dict(),
+    }
+    mngr.save(
+        step,
+        args=ocp.args.Composite(
+            train_state=ocp.args.StandardSave(_flat(state)),
+            policy=ocp.args.StandardSave(_flat(policy_tree(state))),
+            meta=ocp.args.JsonSave(meta),
+        ),
+        force=True,
+    )
+    mngr.wait_until_finished()
+    return step
+
+
+def _restore(mngr: ocp.CheckpointManager, step: int, **items) -> dict[str, Any]:
+    try:
+        return mngr.restore(step, args=ocp.args.Composite(**items))
+    except Exception as error:  # orbax raises many types for a damaged checkpoint
+        reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise CheckpointError(
+            f"checkpoint {checkpoint_dir_of(mngr) / str(step)} cannot be read ({type(error).__name__}: {reason[:200]})"
+        ) from None
+
+
+def checkpoint_dir_of(mngr: ocp.CheckpointManager) -> pathlib.Path:
+    return pathlib.Path(str(mngr.directory))
+
+
+def resolve_step(mngr: ocp.CheckpointManager, step: int | None) -> int:
+    """The requested step, or the latest one; a clear error if there is none."""
+    steps = mngr.all_steps()
+    where = checkpoint_dir_of(mngr)
+    if not steps:
+        raise CheckpointError(f"no checkpoint in {where}")
+    if step is None:
+        return max(steps)
+    if step not in steps:
+        raise CheckpointError(f"no checkpoint for update {step} in {where}; saved: {', '.join(map(str, sorted(steps)))}")
+    return step
+
+
+def restore_meta(mngr: ocp.CheckpointManager, step: int) -> dict[str, Any]:
+    return _restore(mngr, step, meta=ocp.args.JsonRestore())["meta"]
+
+
+def restore_train_state(mngr: ocp.CheckpointManager, step: int, abstract_state):
+    """Restores the whole TrainState into the structure of `abstract_state` (from eval_shape)."""
+    flat = _restore(mngr, step, train_state=ocp.args.StandardRestore(_flat(abstract_state)))
+    return _unflat(flat["train_state"], abstract_state)
+
+
+def restore_policy(mngr: ocp.CheckpointManager, step: int, abstract_tree) -> dict[str, Any]:
+    flat = _restore(mngr, step, policy=ocp.args.StandardRestore(_flat(abstract_tree)))
+    return _unflat(flat["policy"], abstract_tree)

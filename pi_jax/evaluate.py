@@ -1,0 +1,145 @@
+"""Evaluate saved policies: `python -m pi_jax.evaluate RUN_DIR [--episodes N] [--branch B] ...`.
+
+Runs N full episodes per seed inside one compiled program (seeds and episodes
+vmapped), prints the mean and std of the return per seed and over seeds, and
+writes them to RUN_DIR/eval.json. `--branch all` on a `pi` run also evaluates
+each branch of the trained policy alone (the paper's ablation); the branch is a
+traced input, so every branch reuses the same compiled program.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import pathlib
+import sys
+from typing import Any
+
+from pi_jax.config import ConfigError
+
+BRANCHES = ("all", "linear", "nonlinear", "lstm")
+
+
+def episode_returns(env, module, config, tree, weights, key, episodes: int, deterministic: bool):
+    """Returns [episodes] of one seed: full episodes from fresh resets, no auto-reset counted."""
+    import jax
+    import jax.numpy as jnp
+
+    from pi_jax.policy import weighted_mean
+    from pi_jax.ppo.losses import gaussian
+    from pi_jax.ppo.trainer import normalize_observations
+
+    reset_key, act_key = jax.random.split(key)
+    state = jax.vmap(env.reset)(jax.random.split(reset_key, episodes))
+    params, obs_stats = tree["params"], tree["obs_stats"]
+
+    def step(carry, step_key):
+        env_state, policy_carry, alive, total, first = carry
+        obs = normalize_observations(env_state.obs, obs_stats, config.normalize_observations)
+        starts = jnp.full((1, episodes), first)
+        policy_carry, mean = weighted_mean(module, params["policy"], policy_carry, obs[None], starts, weights)
+        mean = mean[0]
+        action = mean if deterministic else gaussian(mean, params["log_std"]).sample(step_key)
+        env_state, info = jax.vmap(env.step)(env_state, jnp.clip(action, -1.0, 1.0))
+        total = total + jnp.where(alive, info.reward, 0.0)
+        alive = alive & ~(info.terminated | info.truncated)
+        return (env_state, policy_carry, alive, total, False), None
+
+    init = (state, module.initial_carry((episodes,)), jnp.ones(episodes, bool), jnp.zeros(episodes), True)
+    (_, _, _, total, _), _ = jax.lax.scan(step, init, jax.random.split(act_key, config.episode_length))
+    return total
+
+
+def build_evaluator(config, action_size: int, episodes: int, deterministic: bool):
+    """jit(vmap over seeds) of `episode_returns`: (tree [S], weights, keys [S]) -> [S, episodes]."""
+    import jax
+
+    from pi_jax.envs import Env
+    from pi_jax.networks import make_policy
+
+    env = Env(config.env, config.backend, config.episode_length)
+    module = make_policy(config, action_size)
+    one_seed = functools.partial(
+        episode_returns, env, module, config, episodes=episodes, deterministic=deterministic
+    )
+    return jax.jit(jax.vmap(one_seed, in_axes=(0, None, 0)))
+
+
+def evaluate(run_dir, episodes: int = 10, branch: str = "all", seed: int | None = None,
+             deterministic: bool = True, step: int | None = None) -> dict[str, Any]:
+    """Evaluates the run's saved policies; returns the eval.json content (not written)."""
+    import jax
+    import numpy as np
+
+    from pi_jax.policy import branch_choices, branch_weights, load_seeds
+
+    config, step, tree = load_seeds(run_dir, step)
+    choices = branch_choices(config.policy)
+    if branch not in choices:
+        raise ConfigError(f"branch {branch!r} is not available for policy {config.policy!r}; choose from: {', '.join(choices)}")
+    seeds = list(range(1, config.seeds + 1))
+    if seed is not None:
+        if seed not in seeds:
+            raise ConfigError(f"seed {seed} is not in this run; it has seeds 1 to {config.seeds}")
+        seeds = [seed]
+        tree = jax.tree.map(lambda x: x[seed - 1 : seed], tree)
+    evaluator = build_evaluator(config, int(tree["params"]["log_std"].shape[-1]), episodes, deterministic)
+    keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.PRNGKey(10_000), s))(np.array(seeds))
+    branches = list(choices) if branch == "all" else [branch]
+    results = {}
+    for name in branches:
+        returns = np.asarray(evaluator(tree, branch_weights(config.policy, name), keys))
+        means = returns.mean(axis=1)
+        results[name] = {
+            "per_seed": {str(s): {"mean": float(m), "std": float(r.std())} for s, m, r in zip(seeds, means, returns)},
+            "mean": float(means.mean()),
+            "std": float(means.std()),
+        }
+    return {
+        "env": config.env, "policy": config.policy, "checkpoint_update": step,
+        "env_steps_per_seed": step * config.steps_per_update, "episodes_per_seed": episodes,
+        "deterministic": deterministic, "seeds": seeds, "branches": results,
+    }
+
+
+def format_report(report: dict[str, Any]) -> str:
+    lines = [f"{report['env']} / {report['policy']}, checkpoint at update {report['checkpoint_update']}, "
+             f"{report['episodes_per_seed']} {'deterministic' if report['deterministic'] else 'stochastic'} episodes per seed"]
+    for name, result in report["branches"].items():
+        per_seed = ", ".join(f"seed {s}: {r['mean']:.1f} +- {r['std']:.1f}" for s, r in result["per_seed"].items())
+        lines.append(f"  {name:>9}: {result['mean']:.1f} +- {result['std']:.1f} over seeds ({per_seed})")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pi_jax.evaluate", description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir", help="a run directory, or one checkpoint step folder in it")
+    parser.add_argument("--episodes", type=int, default=10, help="episodes per seed (default 10)")
+    parser.add_argument("--branch", default="all", choices=BRANCHES,
+                        help="policy branch; 'all' on a pi run also reports each branch alone")
+    parser.add_argument("--seed", type=int, help="evaluate only this seed")
+    parser.add_argument("--step", type=int, help="checkpoint update to load (default: latest)")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--deterministic", dest="deterministic", action="store_true", default=True,
+                      help="act with the Gaussian mean (default)")
+    mode.add_argument("--stochastic", dest="deterministic", action="store_false", help="sample actions")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.exit(2, f"{parser.prog}: error: --episodes must be at least 1, got {args.episodes}\n")
+    try:
+        report = evaluate(args.run_dir, args.episodes, args.branch, args.seed, args.deterministic, args.step)
+    except ConfigError as error:
+        parser.exit(2, f"{parser.prog}: error: {error}\n")
+    from pi_jax.policy import locate
+    from pi_jax.run_dir import write_atomic
+
+    run_dir, _ = locate(args.run_dir, None)
+    write_atomic(run_dir / "eval.json", json.dumps(report, indent=2) + "\n")
+    print(format_report(report))
+    print(f"written to {run_dir / 'eval.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

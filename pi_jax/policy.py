@@ -1,0 +1,160 @@
+"""Trained policies for plain Python and numpy: `load_policy(path)`.
+
+    policy = pi_jax.load_policy("runs/hopper-pi-...", seed=1, branch="all")
+    carry = policy.initial_carry()               # at every episode start
+    action, carry = policy(obs, carry)           # obs [obs_size] -> action [action_size]
+    actions, carry = policy.batch(obs, carry)    # obs [B, obs_size], carry from initial_carry(B)
+
+Actions are the deterministic mean of the Gaussian, unclipped (the environments
+clip to [-1, 1]); observations are normalised inside exactly as in training.
+`branch` picks one branch of a `pi` policy alone ("linear", "nonlinear", "lstm")
+for the paper's ablation; the branch actions of a `pi` policy sum to its "all" action.
+"""
+
+from __future__ import annotations
+
+import functools
+import pathlib
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from brax.training.acme import running_statistics, specs
+
+from pi_jax import checkpoints
+from pi_jax import config as config_lib
+from pi_jax.config import Config, ConfigError
+from pi_jax.networks import POLICY_BRANCHES, make_policy
+from pi_jax.ppo.trainer import normalize_observations
+
+ALL = "all"
+
+
+def branch_choices(policy_name: str) -> tuple[str, ...]:
+    """The `branch` values a policy accepts: "all", plus each branch of `pi`."""
+    return (ALL, *POLICY_BRANCHES["pi"]) if policy_name == "pi" else (ALL,)
+
+
+def branch_weights(policy_name: str, branch: str) -> np.ndarray:
+    """[num_branches] 0/1 weights that select `branch` (all ones for "all")."""
+    names = POLICY_BRANCHES[policy_name]
+    return np.array([1.0 if branch in (ALL, name) else 0.0 for name in names], np.float32)
+
+
+def weighted_mean(module, params, carry, obs, starts, weights):
+    """The policy mean with branch i scaled by weights[i]; shapes as BranchPolicy.__call__."""
+    carry, outputs = module.apply(params, carry, obs, starts, method="branches")
+    mean = sum(w * outputs[name] for w, name in zip(weights, module.branch_names))
+    return carry, mean
+
+
+class Policy:
+    """One seed's trained policy (see the module docstring)."""
+
+    def __init__(self, config: Config, params: dict, obs_stats, branch: str = ALL, step: int | None = None):
+        if branch not in branch_choices(config.policy):
+            raise ConfigError(
+                f"branch {branch!r} is not available for policy {config.policy!r}; "
+                f"choose from: {', '.join(branch_choices(config.policy))}"
+            )
+        self.config, self.branch, self.step = config, branch, step
+        self.module = make_policy(config, int(params["log_std"].shape[-1]))
+        self.params, self.obs_stats = params, obs_stats
+        self._weights = jnp.asarray(branch_weights(config.policy, branch))
+        self._act = jax.jit(functools.partial(_act, self.module, config.normalize_observations))
+
+    @property
+    def observation_size(self) -> int:
+        return int(self.obs_stats.mean.shape[-1])
+
+    @property
+    def action_size(self) -> int:
+        return int(self.params["log_std"].shape[-1])
+
+    def initial_carry(self, batch_size: int | None = None) -> Any:
+        """Zero carry for one observation, or for a batch of `batch_size`."""
+        carry = self.module.initial_carry(() if batch_size is None else (batch_size,))
+        return jax.tree.map(np.asarray, carry)
+
+    def batch(self, obs: np.ndarray, carry: Any) -> tuple[np.ndarray, Any]:
+        """obs [B, obs_size] -> (actions [B, action_size], carry)."""
+        obs = np.asarray(obs, np.float32)
+        if obs.ndim != 2 or obs.shape[1] != self.observation_size:
+            raise ValueError(f"expected observations of shape [B, {self.observation_size}], got {obs.shape}")
+        action, carry = self._act(self.params, self.obs_stats, self._weights, carry, obs)
+        return np.asarray(action), jax.tree.map(np.asarray, carry)
+
+    def __call__(self, obs: np.ndarray, carry: Any) -> tuple[np.ndarray, Any]:
+        """obs [obs_size] -> (action [action_size], carry)."""
+        obs = np.asarray(obs, np.float32)
+        if obs.shape != (self.observation_size,):
+            raise ValueError(f"expected an observation of shape [{self.observation_size}], got {obs.shape}")
+        action, carry = self.batch(obs[None], jax.tree.map(lambda c: c[None], carry))
+        return action[0], jax.tree.map(lambda c: c[0], carry)
+
+
+def _act(module, normalize, params, obs_stats, weights, carry, obs):
+    norm = normalize_observations(obs, obs_stats, normalize)
+    starts = jnp.zeros((1, obs.shape[0]), bool)
+    carry, mean = weighted_mean(module, params["policy"], carry, norm[None], starts, weights)
+    return mean[0], carry
+
+
+def locate(path: str | pathlib.Path, step: int | None) -> tuple[pathlib.Path, int | None]:
+    """(run directory, step) from a run directory or a checkpoint step directory."""
+    path = pathlib.Path(path)
+    if path.parent.name == checkpoints.CHECKPOINT_DIR and path.name.isdigit():
+        if step is not None and step != int(path.name):
+            raise ConfigError(f"{str(path)!r} is checkpoint {path.name}, but step={step} was asked for")
+        return path.parent.parent, int(path.name)
+    return path, step
+
+
+def load_run_config(run_dir: pathlib.Path) -> Config:
+    if not (run_dir / "config.yaml").is_file():
+        raise ConfigError(f"{str(run_dir)!r} is not a pi_jax run directory (no config.yaml)")
+    return config_lib.load(run_dir / "config.yaml")
+
+
+def open_checkpoints(run_dir: pathlib.Path):
+    if not checkpoints.checkpoint_dir(run_dir).is_dir():
+        raise checkpoints.CheckpointError(f"no checkpoint in {checkpoints.checkpoint_dir(run_dir)}")
+    return checkpoints.manager(run_dir, create=False)
+
+
+def abstract_policy_tree(config: Config, obs_size: int, action_size: int):
+    """Shapes of the checkpoint's `policy` item: [S] seeds of params and obs stats."""
+    module = make_policy(config, action_size)
+
+    def one_seed(key):
+        obs = jnp.zeros((1, 1, obs_size))
+        params = module.init(key, module.initial_carry((1,)), obs, jnp.ones((1, 1), bool))
+        stats = running_statistics.init_state(specs.Array((obs_size,), jnp.float32))
+        return {"params": {"policy": params, "log_std": jnp.zeros((action_size,))}, "obs_stats": stats}
+
+    return jax.eval_shape(jax.vmap(one_seed), jax.random.split(jax.random.PRNGKey(0), config.seeds))
+
+
+def load_seeds(path: str | pathlib.Path, step: int | None = None):
+    """(config, step, policy tree with all seeds [S]) of a run directory or checkpoint step."""
+    run_dir, step = locate(path, step)
+    config = load_run_config(run_dir)
+    mngr = open_checkpoints(run_dir)
+    try:
+        step = checkpoints.resolve_step(mngr, step)
+        meta = checkpoints.restore_meta(mngr, step)
+        abstract = abstract_policy_tree(config, meta["observation_size"], meta["action_size"])
+        tree = checkpoints.restore_policy(mngr, step, abstract)
+    finally:
+        mngr.close()
+    return config, step, tree
+
+
+def load_policy(path: str | pathlib.Path, seed: int = 1, step: int | None = None, branch: str = ALL) -> Policy:
+    """The trained policy of `seed` from a run directory (latest checkpoint) or one checkpoint step."""
+    config, step, tree = load_seeds(path, step)
+    if not 1 <= seed <= config.seeds:
+        raise ConfigError(f"seed {seed} is not in this run; it has seeds 1 to {config.seeds}")
+    one = jax.tree.map(lambda x: x[seed - 1], tree)
+    return Policy(config, one["params"], one["obs_stats"], branch=branch, step=step)

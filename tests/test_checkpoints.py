@@ -1,0 +1,244 @@
+"""Checkpoints, exact resume, load_policy, evaluation and their bad inputs."""
+
+import hashlib
+import json
+import pathlib
+import shutil
+
+import jax
+import numpy as np
+import pytest
+
+import pi_jax
+from pi_jax.cli import main as train_main
+from pi_jax.config import ConfigError
+from pi_jax.evaluate import main as evaluate_main
+from pi_jax.experiment import train
+
+
+def snapshot(run_dir: pathlib.Path) -> dict:
+    """Every file of a run directory with its hash: to show nothing was changed."""
+    return {
+        str(p.relative_to(run_dir)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(run_dir.rglob("*")) if p.is_file()
+    }
+
+
+def without_wall_seconds(path: pathlib.Path) -> list[str]:
+    return [line.rsplit(",", 1)[0] for line in path.read_text().splitlines()]
+
+
+@pytest.fixture(scope="module")
+def resumed_run(tiny_config, tmp_path_factory):
+    """The tiny run stopped after 2 of its 4 updates, then resumed to the end."""
+    run_dir = tmp_path_factory.mktemp("resumed") / "run"
+    _, stopped = train(tiny_config, run_dir, progress=False, stop_after_updates=2)
+    assert stopped["status"] == "interrupted" and stopped["latest_checkpoint"] == 2
+    state, summary = train(tiny_config, run_dir, resume=True, progress=False)
+    return run_dir, state, summary
+
+
+def test_interrupt_and_resume_equals_one_go_bitwise(tiny_run, resumed_run):
+    one_go_dir, one_go, one_go_summary = tiny_run
+    run_dir, resumed, summary = resumed_run
+    assert summary["status"] == "completed" and summary["updates"] == 4
+    # Same compiled program from the same restored state: bitwise, not just allclose.
+    for a, b in zip(jax.tree.leaves(one_go), jax.tree.leaves(resumed)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    # metrics.csv: no duplicate or missing rows, the same numbers.
+    assert without_wall_seconds(run_dir / "metrics.csv") == without_wall_seconds(one_go_dir / "metrics.csv")
+    # The Table-1 metrics: the same float32 curve, summed on the host in float64 in another order.
+    for seed, metrics in one_go_summary["per_seed"].items():
+        for name, value in metrics.items():
+            assert summary["per_seed"][seed][name] == pytest.approx(value, rel=1e-12)
+    assert sorted(int(p.name) for p in (run_dir / "checkpoints").iterdir() if p.name.isdigit()) == [2, 4]
+
+
+@pytest.mark.parametrize("policy_branch", ["all", "linear", "nonlinear", "lstm"])
+def test_load_policy_acts_like_the_trained_network(tiny_run, policy_branch):
+    from pi_jax.policy import weighted_mean, branch_weights
+    from pi_jax.ppo.trainer import normalize_observations
+
+    run_dir, state, _ = tiny_run
+    policy = pi_jax.load_policy(run_dir, seed=2, branch=policy_branch)
+    assert policy.step == 4
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(3, policy.observation_size)).astype(np.float32)
+    # Reference: the training state's own params and statistics for seed 2.
+    params = jax.tree.map(lambda x: x[1], state.params)
+    stats = jax.tree.map(lambda x: x[1], state.obs_stats)
+    carry, ref_carry = policy.initial_carry(), policy.module.initial_carry((1,))
+    for t in range(3):
+        action, carry = policy(obs[t], carry)
+        norm = normalize_observations(obs[t][None], stats)
+        ref_carry, ref = weighted_mean(
+            policy.module, params["policy"], ref_carry, norm[None], np.zeros((1, 1), bool),
+            branch_weights("pi", policy_branch),
+        )
+        np.testing.assert_allclose(action, ref[0, 0], rtol=1e-5, atol=1e-6)
+
+
+def test_pi_branch_actions_sum_to_the_whole_action(tiny_run):
+    run_dir, _, _ = tiny_run
+    obs = np.random.default_rng(1).normal(size=(5, 4)).astype(np.float32)
+    actions = {}
+    for branch in ("all", "linear", "nonlinear", "lstm"):
+        policy = pi_jax.load_policy(run_dir, seed=1, branch=branch)
+        actions[branch], _ = policy.batch(obs, policy.initial_carry(5))
+    np.testing.assert_allclose(actions["all"], actions["linear"] + actions["nonlinear"] + actions["lstm"], rtol=1e-5, atol=1e-6)
+    assert np.abs(actions["lstm"]).max() > 0
+
+
+def test_load_policy_from_one_checkpoint_step(tiny_run, resumed_run):
+    resumed_dir, _, _ = resumed_run
+    at_2 = pi_jax.load_policy(resumed_dir / "checkpoints" / "2")
+    at_4 = pi_jax.load_policy(resumed_dir, step=4)
+    assert (at_2.step, at_4.step) == (2, 4)
+    diff = jax.tree.map(lambda a, b: float(np.abs(a - b).max()), at_2.params, at_4.params)
+    assert max(jax.tree.leaves(diff)) > 0
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"seed": 3}, "seed 3 is not in this run; it has seeds 1 to 2"),
+        ({"step": 7}, "no checkpoint for update 7"),
+        ({"branch": "integral"}, "branch 'integral' is not available for policy 'pi'"),
+    ],
+)
+def test_load_policy_bad_requests(tiny_run, kwargs, message):
+    with pytest.raises(ConfigError, match=message):
+        pi_jax.load_policy(tiny_run[0], **kwargs)
+
+
+def test_evaluate_reports_every_branch_and_writes_eval_json(resumed_run, capsys):
+    run_dir, _, _ = resumed_run
+    assert evaluate_main([str(run_dir), "--episodes", "2"]) == 0
+    report = json.loads((run_dir / "eval.json").read_text())
+    assert list(report["branches"]) == ["all", "linear", "nonlinear", "lstm"]
+    assert report["seeds"] == [1, 2] and report["checkpoint_update"] == 4
+    for result in report["branches"].values():
+        assert set(result["per_seed"]) == {"1", "2"}
+        assert all(0 < r["mean"] <= 1000 for r in result["per_seed"].values())
+        assert result["mean"] == pytest.approx(np.mean([r["mean"] for r in result["per_seed"].values()]))
+    assert "lstm" in capsys.readouterr().out
+
+
+def exits_2(argv, main=train_main) -> str:
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    return str(info.value)
+
+
+@pytest.fixture
+def copy_of_run(resumed_run, tmp_path):
+    run_dir = tmp_path / "copy"
+    shutil.copytree(resumed_run[0], run_dir)
+    return run_dir
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--env", "hopper"], "cannot resume .* with env='hopper': the run was trained with env='inverted_pendulum'"),
+        (["--policy", "mlp"], "with policy='mlp'"),
+        (["--seeds", "3"], "with seeds=3"),
+        (["--set", "lstm_hidden_size=16"], "with lstm_hidden_size=16"),
+    ],
+)
+def test_resume_with_a_contradicting_config_is_refused(copy_of_run, extra, message, capsys):
+    before = snapshot(copy_of_run)
+    exits_2(["--resume", str(copy_of_run), *extra])
+    assert pytest.importorskip("re").search(message, capsys.readouterr().err)
+    assert snapshot(copy_of_run) == before
+
+
+def test_resume_of_something_that_is_not_a_run(tmp_path, capsys):
+    exits_2(["--resume", str(tmp_path)])
+    assert "is not a pi_jax run directory" in capsys.readouterr().err
+
+
+def test_resume_without_checkpoints(copy_of_run, capsys):
+    shutil.rmtree(copy_of_run / "checkpoints")
+    before = snapshot(copy_of_run)
+    exits_2(["--resume", str(copy_of_run)])
+    assert "no checkpoint in" in capsys.readouterr().err
+    assert snapshot(copy_of_run) == before
+
+
+@pytest.mark.parametrize("damage", ["truncate", "delete"])
+def test_damaged_checkpoint_is_a_clear_error_and_changes_nothing(copy_of_run, damage, capsys):
+    step_dir = copy_of_run / "checkpoints" / "4" / "train_state"
+    files = sorted(p for p in step_dir.rglob("*") if p.is_file() and p.stat().st_size > 0)
+    biggest = max(files, key=lambda p: p.stat().st_size)
+    if damage == "truncate":
+        biggest.write_bytes(biggest.read_bytes()[: biggest.stat().st_size // 2])
+    else:
+        shutil.rmtree(step_dir)
+    before = snapshot(copy_of_run)
+    exits_2(["--resume", str(copy_of_run), "--no-progress"])
+    err = capsys.readouterr().err
+    assert "cannot be read" in err and err.count("\n") == 1
+    assert snapshot(copy_of_run) == before
+
+
+def test_evaluate_bad_inputs(copy_of_run, tmp_path, capsys):
+    exits_2([str(tmp_path)], main=evaluate_main)
+    assert "not a pi_jax run directory" in capsys.readouterr().err
+    exits_2([str(copy_of_run), "--seed", "9"], main=evaluate_main)
+    assert "seed 9 is not in this run" in capsys.readouterr().err
+    exits_2([str(copy_of_run), "--step", "3"], main=evaluate_main)
+    assert "no checkpoint for update 3" in capsys.readouterr().err
+
+
+def test_nan_stops_training_and_keeps_the_last_good_checkpoint(tiny_config, tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    train(tiny_config, run_dir, progress=False, tensorboard=False, stop_after_updates=2)
+    good = snapshot(run_dir / "checkpoints")
+    # Resumed with an absurd learning rate, the parameters overflow in the next chunk.
+    _, summary = train(tiny_config.replace(learning_rate=1e38), run_dir, resume=True, progress=False, tensorboard=False)
+    assert summary["status"] == "diverged"
+    assert summary["updates"] == 2 and summary["latest_checkpoint"] == 2
+    assert "The last good checkpoint is update 2" in capsys.readouterr().out
+    assert snapshot(run_dir / "checkpoints") == good
+    assert pi_jax.load_policy(run_dir).step == 2
+
+
+def test_sigterm_saves_and_the_cli_resumes(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    root = pathlib.Path(__file__).resolve().parent.parent
+    run_dir = tmp_path / "run"
+    cmd = [sys.executable, "train.py", "--config", "tiny", "--run-dir", str(run_dir), "--no-progress",
+           "--set", "total_steps=64000"]
+    proc = subprocess.Popen(cmd, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env={**os.environ})
+    metrics = run_dir / "metrics.csv"
+    deadline = time.time() + 300
+    while time.time() < deadline and (not metrics.exists() or len(metrics.read_text().splitlines()) < 3):
+        assert proc.poll() is None, proc.stdout.read()
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    out, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 0, out
+    assert "SIGTERM received" in out and f"Resume with: python train.py --resume {run_dir}" in out
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    stopped_at = summary["latest_checkpoint"]
+    assert 0 < stopped_at < 1000 and summary["updates"] == stopped_at
+    rows = metrics.read_text().splitlines()[1:]
+    assert len(rows) == 2 * stopped_at  # two seeds
+
+    # Resume, shortening the run so that it ends soon after the checkpoint.
+    steps = (stopped_at + 2) * 64
+    done = subprocess.run([sys.executable, "train.py", "--resume", str(run_dir), "--steps", str(steps), "--no-progress"],
+                          cwd=root, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["updates"] == stopped_at + 2
+    updates = [int(line.split(",")[0]) for line in metrics.read_text().splitlines()[1:]]
+    assert updates == [u for u in range(1, stopped_at + 3) for _ in range(2)]
