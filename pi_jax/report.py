@@ -1,0 +1,210 @@
+"""Learning curves and a Table-1 report from run directories.
+
+    python -m pi_jax.report RUN_DIR [RUN_DIR ...] [--out DIR]
+
+writes DIR/learning_curves.png (one panel per env, one colour per policy: the
+mean over seeds as a line, +- one standard deviation over seeds as a band),
+DIR/table1.md and DIR/table1.csv (rows: tasks; columns: average and final reward
+per policy, mean +- std over seeds), and prints the table and any notes.
+
+A seed's learning curve is its `episode_return` column of metrics.csv against
+`env_steps`, carried forward over updates in which no episode finished (so that
+every seed has a value at every update once its first episode has ended).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import math
+import pathlib
+import sys
+from typing import Any, Sequence
+
+import numpy as np
+
+from pi_jax.config import ConfigError, POLICIES
+from pi_jax.run_dir import read_metrics
+
+POLICY_COLOURS = {
+    "pi": "tab:red", "scn": "tab:blue", "mlp": "tab:green",
+    "linear": "tab:purple", "nonlinear": "tab:orange", "lstm": "tab:brown",
+}
+TABLE_POLICIES = ("pi", "scn", "mlp")
+"""The paper's Table-1 columns come first; other policies follow."""
+
+
+@dataclasses.dataclass
+class RunCurves:
+    """One run's learning curves: `returns` [S, U] against `env_steps` [U] (per seed)."""
+
+    run_dir: pathlib.Path
+    env: str
+    policy: str
+    seeds: list[int]
+    env_steps: np.ndarray
+    returns: np.ndarray
+    """Carried-forward mean return of finished episodes; NaN before the first one."""
+    average_reward: dict[int, float]
+    """Mean of each seed's raw curve (updates that finished an episode), as in summary.json."""
+    final_reward: dict[int, float]
+    """From summary.json (last 10 finished episodes); NaN if the run has no summary."""
+    notes: list[str]
+
+
+def carry_forward(values: np.ndarray) -> np.ndarray:
+    """[U] -> [U]: each NaN replaced by the latest finite value before it (NaN if none)."""
+    out = np.array(values, dtype=float)
+    last = math.nan
+    for i, v in enumerate(out):
+        if math.isnan(v):
+            out[i] = last
+        else:
+            last = v
+    return out
+
+
+def load_run(run_dir: str | pathlib.Path) -> RunCurves:
+    """Reads config.yaml, metrics.csv and (if present) summary.json of a run directory."""
+    from pi_jax import config as config_lib
+
+    run_dir = pathlib.Path(run_dir)
+    if not (run_dir / "config.yaml").is_file() or not (run_dir / "metrics.csv").is_file():
+        raise ConfigError(f"{str(run_dir)!r} is not a pi_jax run directory (no config.yaml or metrics.csv)")
+    config = config_lib.load(run_dir / "config.yaml")
+    rows = read_metrics(run_dir)
+    notes = []
+    steps = sorted({int(r["env_steps"]) for r in rows})
+    seeds = sorted({int(r["seed"]) for r in rows})
+    missing = sorted(set(range(1, config.seeds + 1)) - set(seeds))
+    if missing:
+        notes.append(f"{run_dir.name}: no rows for seed(s) {', '.join(map(str, missing))}")
+    column = {s: i for i, s in enumerate(steps)}
+    raw = np.full((len(seeds), len(steps)), math.nan)
+    for r in rows:
+        if r["episodes"] > 0:
+            raw[seeds.index(int(r["seed"])), column[int(r["env_steps"])]] = r["episode_return"]
+    average = {s: float(np.nanmean(raw[i])) if np.isfinite(raw[i]).any() else math.nan for i, s in enumerate(seeds)}
+    if not rows or not np.isfinite(raw).any():
+        notes.append(f"{run_dir.name}: no training episode has finished yet")
+    final = {s: math.nan for s in seeds}
+    summary_path = run_dir / "summary.json"
+    if summary_path.is_file():
+        per_seed = json.loads(summary_path.read_text()).get("per_seed", {})
+        final = {s: _number(per_seed.get(str(s), {}).get("final_reward")) for s in seeds}
+    else:
+        notes.append(f"{run_dir.name}: no summary.json (run still going or stopped abruptly); final reward left empty")
+    return RunCurves(
+        run_dir, config.env, config.policy, seeds, np.array(steps, dtype=float),
+        np.stack([carry_forward(r) for r in raw]) if len(seeds) else raw, average, final, notes,
+    )
+
+
+def _number(value: Any) -> float:
+    return math.nan if value is None else float(value)
+
+
+def mean_and_std(values: Sequence[float]) -> tuple[float, float, int]:
+    """Mean and (population) std of the finite values, and how many there were."""
+    finite = np.array([v for v in values if not math.isnan(v)])
+    if finite.size == 0:
+        return math.nan, math.nan, 0
+    return float(finite.mean()), float(finite.std()), int(finite.size)
+
+
+def table_rows(runs: Sequence[RunCurves]) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the Table-1 layout: task, then average and final reward per policy."""
+    policies = list(dict.fromkeys(p for p in (*TABLE_POLICIES, *POLICIES) if any(r.policy == p for r in runs)))
+    header = ["task"] + [f"average: {p}" for p in policies] + [f"final: {p}" for p in policies]
+    rows = []
+    for env in dict.fromkeys(r.env for r in runs):
+        by_policy = {r.policy: r for r in runs if r.env == env}
+        cells = [env]
+        for metric in ("average_reward", "final_reward"):
+            for p in policies:
+                run = by_policy.get(p)
+                if run is None:
+                    cells.append("")
+                    continue
+                mean, std, n = mean_and_std(list(getattr(run, metric).values()))
+                cells.append("" if n == 0 else f"{mean:.1f} ± {std:.1f}" + ("" if n == len(run.seeds) else f" ({n} seeds)"))
+        rows.append(cells)
+    return header, rows
+
+
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
+    lines += ["| " + " | ".join(cell or "–" for cell in row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def plot_learning_curves(runs: Sequence[RunCurves], path: pathlib.Path) -> None:
+    """One panel per env; per run the mean over seeds with a +-1 std band."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    envs = list(dict.fromkeys(r.env for r in runs))
+    fig, axes = plt.subplots(1, len(envs), figsize=(5.5 * len(envs), 4), squeeze=False)
+    for ax, env in zip(axes[0], envs):
+        for run in (r for r in runs if r.env == env):
+            with np.errstate(all="ignore"):
+                counts = np.isfinite(run.returns).sum(0)
+                mean = np.where(counts > 0, np.nanmean(np.where(np.isfinite(run.returns), run.returns, np.nan), 0), np.nan)
+                std = np.where(counts > 0, np.nanstd(run.returns, 0), np.nan)
+            colour = POLICY_COLOURS.get(run.policy)
+            label = f"{run.policy} ({len(run.seeds)} seed{'s' if len(run.seeds) != 1 else ''})"
+            ax.plot(run.env_steps, mean, color=colour, label=label, linewidth=1.8)
+            ax.fill_between(run.env_steps, mean - std, mean + std, color=colour, alpha=0.2, linewidth=0)
+        ax.set_title(env)
+        ax.set_xlabel("env steps per seed")
+        ax.set_ylabel("episode return (training)")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best")
+    fig.suptitle("Learning curves: mean over seeds, band = ±1 std over seeds")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_report(run_dirs: Sequence[str | pathlib.Path], out_dir: str | pathlib.Path) -> dict[str, Any]:
+    """Writes the PNG, table1.md and table1.csv to `out_dir`; returns paths, table and notes."""
+    runs = [load_run(d) for d in run_dirs]
+    notes = [n for r in runs for n in r.notes]
+    for env in dict.fromkeys(r.env for r in runs):
+        lengths = {int(r.env_steps[-1]) if len(r.env_steps) else 0 for r in runs if r.env == env}
+        if len(lengths) > 1:
+            notes.append(f"{env}: runs of unequal length ({', '.join(map(str, sorted(lengths)))} steps per seed); "
+                         "each curve ends where its run does, and average rewards cover different spans")
+    out_dir = pathlib.Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    header, rows = table_rows(runs)
+    (out_dir / "table1.md").write_text(markdown_table(header, rows) + "".join(f"\nNote: {n}\n" for n in notes))
+    with open(out_dir / "table1.csv", "w", newline="") as f:
+        csv.writer(f).writerows([header, *rows])
+    plot_learning_curves(runs, out_dir / "learning_curves.png")
+    return {"png": out_dir / "learning_curves.png", "markdown": out_dir / "table1.md",
+            "csv": out_dir / "table1.csv", "header": header, "rows": rows, "notes": notes}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pi_jax.report", description=__doc__.splitlines()[0])
+    parser.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
+    parser.add_argument("--out", default="report", help="output folder (default: ./report)")
+    args = parser.parse_args(argv)
+    try:
+        result = write_report(args.run_dirs, args.out)
+    except ConfigError as error:
+        parser.exit(2, f"{parser.prog}: error: {error}\n")
+    print(markdown_table(result["header"], result["rows"]), end="")
+    for note in result["notes"]:
+        print(f"note: {note}")
+    print(f"written: {result['png']}, {result['markdown']}, {result['csv']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

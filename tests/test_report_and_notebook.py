@@ -1,0 +1,82 @@
+"""The report (PNG and Table-1 numbers against metrics.csv by hand) and the notebook, run top to bottom."""
+
+import csv
+import json
+import math
+import os
+import pathlib
+import shutil
+
+import numpy as np
+import pytest
+
+from pi_jax.report import write_report, main as report_main
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+
+def by_hand(run_dir):
+    """Average reward per seed: the mean of episode_return over rows that finished episodes."""
+    with open(run_dir / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    seeds = sorted({r["seed"] for r in rows})
+    return {s: np.mean([float(r["episode_return"]) for r in rows if r["seed"] == s and r["episode_return"]]) for s in seeds}
+
+
+def test_report_of_two_runs(tiny_run, tmp_path):
+    pi_dir = tiny_run[0]
+    # A second run of another policy: a copy relabelled as `mlp`, one seed removed and cut short.
+    mlp_dir = tmp_path / "mlp"
+    shutil.copytree(pi_dir, mlp_dir, ignore=shutil.ignore_patterns("checkpoints", "tensorboard"))
+    config_text = (mlp_dir / "config.yaml").read_text().replace("policy: pi", "policy: mlp")
+    (mlp_dir / "config.yaml").write_text(config_text)
+    lines = (mlp_dir / "metrics.csv").read_text().splitlines()
+    kept = [lines[0]] + [l for l in lines[1:] if l.split(",")[2] == "1" and int(l.split(",")[0]) <= 3]
+    (mlp_dir / "metrics.csv").write_text("\n".join(kept) + "\n")
+    (mlp_dir / "summary.json").unlink()
+
+    result = write_report([pi_dir, mlp_dir], tmp_path / "out")
+    assert result["png"].stat().st_size > 10_000
+    assert result["header"] == ["task", "average: pi", "average: mlp", "final: pi", "final: mlp"]
+    (row,) = result["rows"]
+    summary = json.loads((pi_dir / "summary.json").read_text())
+    pi_avg = list(by_hand(pi_dir).values())
+    assert row[1] == f"{np.mean(pi_avg):.1f} ± {np.std(pi_avg):.1f}"
+    finals = [summary["per_seed"][s]["final_reward"] for s in ("1", "2")]
+    assert row[3] == f"{np.mean(finals):.1f} ± {np.std(finals):.1f}"
+    assert row[2] == f"{by_hand(mlp_dir)['1']:.1f} ± 0.0"
+    assert row[4] == ""  # no summary.json: no final reward, and a note says so
+    notes = " ".join(result["notes"])
+    assert "no rows for seed(s) 2" in notes and "no summary.json" in notes and "unequal length" in notes
+    with open(result["csv"], newline="") as f:
+        assert list(csv.reader(f))[1] == row
+
+
+def test_report_cli_bad_dir_and_empty_run(tiny_run, tmp_path, capsys):
+    with pytest.raises(SystemExit) as info:
+        report_main([str(tmp_path)])
+    assert info.value.code == 2 and "not a pi_jax run directory" in capsys.readouterr().err
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    shutil.copy(tiny_run[0] / "config.yaml", empty)
+    (empty / "metrics.csv").write_text((tiny_run[0] / "metrics.csv").read_text().splitlines()[0] + "\n")
+    assert report_main([str(empty), "--out", str(tmp_path / "out")]) == 0
+    assert "no training episode has finished yet" in capsys.readouterr().out
+
+
+def test_notebook_runs_top_to_bottom(tmp_path):
+    import nbclient
+    import nbformat
+
+    path = ROOT / "notebooks" / "quickstart.ipynb"
+    nb = nbformat.read(path, as_version=4)
+    assert all(not cell.get("outputs") for cell in nb.cells if cell.cell_type == "code"), "strip outputs"
+    os.environ["PI_JAX_NOTEBOOK_TINY"] = "1"
+    os.environ["PI_JAX_NOTEBOOK_RUNS"] = str(tmp_path)
+    try:
+        nbclient.NotebookClient(nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(ROOT)}}).execute()
+    finally:
+        del os.environ["PI_JAX_NOTEBOOK_TINY"], os.environ["PI_JAX_NOTEBOOK_RUNS"]
+    text = "\n".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    assert "checkpoint at update" in text and "lstm" in text
+    assert list(tmp_path.glob("notebook-*/report/learning_curves.png"))
