@@ -10,6 +10,7 @@ import sys
 
 from pi_jax import config as config_lib
 from pi_jax.config import ConfigError
+from pi_jax.run_dir import default_run_dir
 
 DEFAULT_PRESET = "paper"
 
@@ -115,8 +116,7 @@ def choose_run(args: argparse.Namespace) -> tuple[config_lib.Config, pathlib.Pat
     if args.run_dir:
         run_dir = pathlib.Path(args.run_dir)
     else:
-        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-        run_dir = pathlib.Path("runs") / f"{config.env}-{config.policy}-{stamp}"
+        run_dir = default_run_dir(config, datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))
     check_run_dir(run_dir)
     return config, run_dir
 
