@@ -242,3 +242,36 @@ def test_sigterm_saves_and_the_cli_resumes(tmp_path):
     assert summary["status"] == "completed" and summary["updates"] == stopped_at + 2
     updates = [int(line.split(",")[0]) for line in metrics.read_text().splitlines()[1:]]
     assert updates == [u for u in range(1, stopped_at + 3) for _ in range(2)]
+
+
+@pytest.mark.parametrize("policy_name", ["mlp", "scn", "linear", "nonlinear", "lstm"])
+def test_save_then_load_gives_the_same_actions_for_every_policy(tiny_config, tmp_path, policy_name):
+    """(`pi` is covered above on a trained run.) Perturbed params and stats, saved and loaded."""
+    from pi_jax import checkpoints
+    from pi_jax.experiment import build_program, seed_keys
+    from pi_jax.ppo.trainer import normalize_observations
+
+    config = tiny_config.replace(policy=policy_name)
+    program = build_program(config)
+    state = program.init(seed_keys(config.seeds))
+    bump = lambda tree: jax.tree.map(lambda p: p + 0.1 * np.cos(np.arange(p.size).reshape(p.shape)), tree)  # noqa: E731
+    state = state.replace(params=bump(state.params), obs_stats=state.obs_stats.replace(mean=state.obs_stats.mean + 0.5))
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / "config.yaml").write_text(__import__("yaml").safe_dump(config.to_dict()))
+    mngr = checkpoints.manager(run_dir)
+    env = program.trainer.env
+    checkpoints.save(mngr, state, config, env.observation_size, env.action_size)
+    mngr.close()
+
+    policy = pi_jax.load_policy(run_dir, seed=2)
+    obs = np.random.default_rng(2).normal(size=(6, env.observation_size)).astype(np.float32)
+    actions, _ = policy.batch(obs, policy.initial_carry(6))
+    module = program.trainer.policy
+    params = jax.tree.map(lambda x: x[1], state.params)
+    stats = jax.tree.map(lambda x: x[1], state.obs_stats)
+    _, expected = module.apply(params["policy"], module.initial_carry((6,)),
+                               normalize_observations(obs, stats)[None], np.zeros((1, 6), bool))
+    np.testing.assert_allclose(actions, expected[0], rtol=1e-5, atol=1e-6)
+    with pytest.raises(ConfigError, match=f"branch 'lstm' is not available for policy '{policy_name}'"):
+        pi_jax.load_policy(run_dir, branch="lstm")
