@@ -146,6 +146,7 @@ def plot_learning_curves(runs: Sequence[RunCurves], path: pathlib.Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     envs = list(dict.fromkeys(r.env for r in runs))
     fig, axes = plt.subplots(1, len(envs), figsize=(5.5 * len(envs), 4), squeeze=False)
@@ -159,6 +160,7 @@ def plot_learning_curves(runs: Sequence[RunCurves], path: pathlib.Path) -> None:
             label = f"{run.policy} ({len(run.seeds)} seed{'s' if len(run.seeds) != 1 else ''})"
             ax.plot(run.env_steps, mean, color=colour, label=label, linewidth=1.8)
             ax.fill_between(run.env_steps, mean - std, mean + std, color=colour, alpha=0.2, linewidth=0)
+        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(_steps_label))
         ax.set_title(env)
         ax.set_xlabel("env steps per seed")
         ax.set_ylabel("episode return (training)")
@@ -168,6 +170,14 @@ def plot_learning_curves(runs: Sequence[RunCurves], path: pathlib.Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def _steps_label(x: float, _position=None) -> str:
+    """200000 -> "200k", 2000000 -> "2M"."""
+    for scale, suffix in ((1e6, "M"), (1e3, "k")):
+        if abs(x) >= scale:
+            return f"{x / scale:g}{suffix}"
+    return f"{x:g}"
 
 
 def write_report(run_dirs: Sequence[str | pathlib.Path], out_dir: str | pathlib.Path) -> dict[str, Any]:
