@@ -29,6 +29,7 @@ TASKS = (
 )
 POLICIES = ("pi", "mlp", "scn", "linear", "nonlinear", "lstm")
 BACKENDS = ("mjx", "generalized", "positional")
+SEED_BATCHING = ("vmap", "map")
 
 
 class ConfigError(ValueError):
@@ -67,6 +68,9 @@ class Config:
     """Passes over each rollout."""
     num_minibatches: int = 32
     """Minibatches per epoch; must divide `num_envs`."""
+    seed_batching: str = "vmap"
+    """How seeds share the compiled program: `vmap` (one batch of seeds x envs) or `map`
+    (seeds one after another with `lax.map`, so the physics batch is `num_envs`)."""
     updates_per_chunk: int = 4
     """Updates per compiled call; the host logs and shows progress between calls."""
     checkpoint_every: int = 20
@@ -242,6 +246,10 @@ def validated(config: Config) -> Config:
     _check(c.env in TASKS, f"unknown env {c.env!r}; valid envs: {', '.join(TASKS)}")
     _check(c.policy in POLICIES, f"unknown policy {c.policy!r}; valid policies: {', '.join(POLICIES)}")
     _check(c.backend in BACKENDS, f"unknown backend {c.backend!r}; valid backends: {', '.join(BACKENDS)}")
+    _check(
+        c.seed_batching in SEED_BATCHING,
+        f"unknown seed_batching {c.seed_batching!r}; valid: {', '.join(SEED_BATCHING)}",
+    )
     for name in (
         "seeds", "total_steps", "num_envs", "rollout_length", "num_epochs",
         "num_minibatches", "updates_per_chunk", "episode_length",

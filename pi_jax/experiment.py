@@ -50,7 +50,12 @@ def build_program(config: Config) -> Program:
     env = Env(config.env, config.backend, config.episode_length)
     trainer = PPOTrainer(config, env)
     init = jax.jit(jax.vmap(trainer.init))
-    chunk = jax.jit(jax.vmap(trainer.run_chunk, in_axes=(0, None)), donate_argnums=0)
+    if config.seed_batching == "vmap":
+        all_seeds = jax.vmap(trainer.run_chunk, in_axes=(0, None))
+    else:  # "map": one seed after another inside the program; the physics batch is num_envs
+        def all_seeds(states, num_updates):
+            return jax.lax.map(lambda state: trainer.run_chunk(state, num_updates), states)
+    chunk = jax.jit(all_seeds, donate_argnums=0)
     return Program(trainer, init, chunk)
 
 

@@ -89,3 +89,14 @@ def test_pi_learns_inverted_pendulum(tmp_path):
     first_returns = summary["per_seed"]["1"]
     assert first_returns["final_reward"] > 200, summary
     assert not math.isnan(first_returns["average_reward"])
+
+
+def test_seeds_one_after_another_equal_seeds_vmapped(tiny_config, tiny_run):
+    """seed_batching="map" runs the same per-seed program for each seed in turn."""
+    _, vmapped, _ = tiny_run
+    mapped_all = build_program(tiny_config.replace(seed_batching="map"))
+    state = mapped_all.init(seed_keys(2))
+    for _ in range(tiny_config.num_updates // tiny_config.updates_per_chunk):
+        state, _ = mapped_all.chunk(state, jnp.int32(tiny_config.updates_per_chunk))
+    for a, b in zip(jax.tree.leaves(state.params), jax.tree.leaves(vmapped.params)):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)

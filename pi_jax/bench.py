@@ -1,0 +1,143 @@
+"""Throughput benchmark: `python -m pi_jax.bench [--env hopper] [--policy pi] [--seeds 5] [--updates N]`.
+
+Measures, in one run on one machine:
+  1. physics-only throughput of the trainer's own environment layer (`pi_jax.envs.Env`),
+     random actions in [-1, 1], inside one compiled `lax.scan`, at the trainer's batch layout
+     (all seeds x envs vmapped together) and with the same total envs split into groups that
+     run one after another (`lax.map`), to find the best layout for MJX on this machine;
+  2. the trainer's throughput (env steps per second, all seeds, compile excluded);
+  3. the trainer's compile time;
+  4. peak resident memory.
+Every timing is of the third call of a compiled function (MJX >= 3.3.3 may compile a function
+a second time when fed its own output). It prints each figure and writes them as JSON.
+This is a benchmark, not a test: nothing asserts a speed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+
+def time_third_call(fn, state, *args) -> tuple[float, object]:
+    """Seconds of the third call of fn(state, *args) -> state, feeding each output back in."""
+    import jax
+
+    for _ in range(2):
+        state = jax.block_until_ready(fn(state, *args))
+    start = time.perf_counter()
+    state = jax.block_until_ready(fn(state, *args))
+    return time.perf_counter() - start, state
+
+
+def physics_throughput(env, total_envs: int, group_size: int, steps: int) -> float:
+    """Env steps per second of `total_envs` envs, stepped in groups of `group_size` (sequential)."""
+    import jax
+    import jax.numpy as jnp
+
+    groups = total_envs // group_size
+    keys = jax.random.split(jax.random.PRNGKey(0), total_envs).reshape(groups, group_size, -1)
+    state = jax.jit(jax.vmap(jax.vmap(env.reset)))(keys)
+
+    def rollout(group_state, key):
+        def step(s, k):
+            action = jax.random.uniform(k, (group_size, env.action_size), minval=-1.0, maxval=1.0)
+            s, info = jax.vmap(env.step)(s, action)
+            return s, info.reward.sum()
+
+        return jax.lax.scan(step, group_state, jax.random.split(key, steps))[0]
+
+    @jax.jit
+    def run(state, key):
+        group_keys = jax.random.split(key, groups)
+        if groups == 1:
+            return jax.vmap(rollout)(state, group_keys)
+        return jax.lax.map(lambda xs: rollout(*xs), (state, group_keys))
+
+    seconds, _ = time_third_call(run, state, jnp.asarray(jax.random.PRNGKey(1)))
+    return total_envs * steps / seconds
+
+
+def trainer_throughput(config, updates: int) -> dict:
+    import jax.numpy as jnp
+
+    from pi_jax.experiment import build_program, resolve, seed_keys
+
+    config = resolve(config.replace(updates_per_chunk=updates))
+    program = build_program(config)
+    state = program.init(seed_keys(config.seeds))
+    start = time.perf_counter()
+    chunk = program.chunk.lower(state, jnp.int32(updates)).compile()
+    compile_seconds = time.perf_counter() - start
+    seconds, _ = time_third_call(lambda s, n: chunk(s, n)[0], state, jnp.int32(updates))
+    steps = updates * config.steps_per_update * config.seeds
+    return {"env_steps_per_second": steps / seconds, "compile_seconds": compile_seconds,
+            "seconds_per_update": seconds / updates}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pi_jax.bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="hopper")
+    parser.add_argument("--policy", default="pi")
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--updates", type=int, default=2, help="updates per timed trainer call")
+    parser.add_argument("--envs-per-seed", type=int, help="override num_envs (e.g. larger on a GPU)")
+    parser.add_argument("--config", default="paper", help="base config (file or preset)")
+    parser.add_argument("--seed-batching", choices=("vmap", "map"), help="override seed_batching")
+    parser.add_argument("--physics-steps", type=int, default=64, help="steps per timed physics call")
+    parser.add_argument("--groups", default="", help="comma-separated group sizes to try (default: divisors)")
+    parser.add_argument("--out", default="bench.json")
+    args = parser.parse_args(argv)
+
+    from pi_jax import config as config_lib
+    from pi_jax.config import ConfigError
+
+    try:
+        values = {"env": args.env, "policy": args.policy, "seeds": args.seeds}
+        if args.envs_per_seed:
+            values["num_envs"] = args.envs_per_seed
+        if args.seed_batching:
+            values["seed_batching"] = args.seed_batching
+        config = config_lib.from_dict(values, base=config_lib.load(args.config))
+        if args.updates < 1 or args.physics_steps < 1:
+            raise ConfigError("--updates and --physics-steps must be at least 1")
+    except ConfigError as error:
+        parser.exit(2, f"{parser.prog}: error: {error}\n")
+
+    from pi_jax.envs import Env
+    from pi_jax.experiment import peak_memory_mb
+
+    env = Env(config.env, config.backend, config.episode_length)
+    total = config.seeds * config.num_envs
+    sizes = [int(g) for g in args.groups.split(",") if g] or [g for g in (16, 32, 64, 128) if total % g == 0 and g < total]
+    layouts = {}
+    for group in [total, *sizes]:
+        layouts[f"{total // group}x{group}"] = physics_throughput(env, total, group, args.physics_steps)
+        print(f"physics only, {total} envs as {total // group} group(s) of {group}: "
+              f"{layouts[f'{total // group}x{group}']:,.0f} env steps/s", flush=True)
+    trainer = trainer_throughput(config, args.updates)
+    best_layout = max(layouts, key=layouts.get)
+    result = {
+        "env": config.env, "policy": config.policy, "seeds": config.seeds, "envs_per_seed": config.num_envs,
+        "backend": env.backend, "physics_env_steps_per_second": layouts,
+        "seed_batching": config.seed_batching,
+        "trainer_layout": f"1x{total}" if config.seed_batching == "vmap" else f"{config.seeds}x{config.num_envs}", "best_physics_layout": best_layout,
+        "trainer": trainer,
+        "trainer_vs_best_physics": trainer["env_steps_per_second"] / layouts[best_layout],
+        "trainer_vs_physics_at_trainer_layout": trainer["env_steps_per_second"]
+        / layouts.get(f"1x{total}" if config.seed_batching == "vmap" else f"{config.seeds}x{config.num_envs}", float("nan")),
+        "peak_memory_mb": peak_memory_mb(),
+    }
+    print(f"trainer: {trainer['env_steps_per_second']:,.0f} env steps/s, compile {trainer['compile_seconds']:.0f} s; "
+          f"{result['trainer_vs_best_physics']:.0%} of the best physics-only layout ({best_layout}); "
+          f"peak memory {result['peak_memory_mb']:,.0f} MB")
+    with open(args.out, "w") as f:
+        json.dump(result, f, indent=2)
+    print(f"written to {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
