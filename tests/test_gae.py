@@ -40,7 +40,7 @@ def test_gae_matches_python_reference(seed):
 
 def test_truncation_bootstraps_and_termination_does_not():
     # One step, reward 1, V(next) = 10: a time limit keeps gamma * 10, a fall does not.
-    ones, zeros, tens = np.ones((1, 1)), np.zeros((1, 1)), np.full((1, 1), 10.0)
+    ones, zeros, tens = (np.full((1, 1), v, np.float32) for v in (1.0, 0.0, 10.0))
     adv_trunc, _ = compute_gae(ones, zeros, tens, zeros > 0, ones > 0, 0.5, 1.0)
     adv_term, _ = compute_gae(ones, zeros, tens, ones > 0, zeros > 0, 0.5, 1.0)
     assert float(adv_trunc[0, 0]) == pytest.approx(1.0 + 0.5 * 10.0)
