@@ -119,15 +119,17 @@ def main(argv: list[str] | None = None) -> int:
               f"{layouts[f'{total // group}x{group}']:,.0f} env steps/s", flush=True)
     trainer = trainer_throughput(config, args.updates)
     best_layout = max(layouts, key=layouts.get)
+    trainer_layout = f"1x{total}" if config.seed_batching == "vmap" else f"{config.seeds}x{config.num_envs}"
     result = {
         "env": config.env, "policy": config.policy, "seeds": config.seeds, "envs_per_seed": config.num_envs,
         "backend": env.backend, "physics_env_steps_per_second": layouts,
         "seed_batching": config.seed_batching,
-        "trainer_layout": f"1x{total}" if config.seed_batching == "vmap" else f"{config.seeds}x{config.num_envs}", "best_physics_layout": best_layout,
+        "trainer_layout": trainer_layout,
+        "best_physics_layout": best_layout,
         "trainer": trainer,
         "trainer_vs_best_physics": trainer["env_steps_per_second"] / layouts[best_layout],
         "trainer_vs_physics_at_trainer_layout": trainer["env_steps_per_second"]
-        / layouts.get(f"1x{total}" if config.seed_batching == "vmap" else f"{config.seeds}x{config.num_envs}", float("nan")),
+        / layouts.get(trainer_layout, float("nan")),
         "peak_memory_mb": peak_memory_mb(),
     }
     print(f"trainer: {trainer['env_steps_per_second']:,.0f} env steps/s, compile {trainer['compile_seconds']:.0f} s; "

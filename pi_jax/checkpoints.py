@@ -43,6 +43,13 @@ def manager(run_dir: str | pathlib.Path, keep: int = 3, create: bool = True) -> 
     )
 
 
+def open_existing(run_dir: str | pathlib.Path) -> ocp.CheckpointManager:
+    """The checkpoints of an existing run, read-only; CheckpointError if there are none."""
+    if not checkpoint_dir(run_dir).is_dir():
+        raise CheckpointError(f"no checkpoint in {checkpoint_dir(run_dir)}")
+    return manager(run_dir, create=False)
+
+
 def policy_tree(state) -> dict[str, Any]:
     """The part of a TrainState a deployed policy needs ([S] leading axis)."""
     return {

@@ -10,7 +10,7 @@ import sys
 
 from pi_jax import config as config_lib
 from pi_jax.config import ConfigError
-from pi_jax.run_dir import default_run_dir
+from pi_jax.run_dir import default_run_dir, load_run_config
 
 DEFAULT_PRESET = "paper"
 
@@ -61,22 +61,24 @@ RESUMABLE_CHANGES = ("total_steps",)
 """Keys that may differ from a run's saved config when it is resumed."""
 
 
+def first_conflict(a: config_lib.Config, b: config_lib.Config, keys) -> str | None:
+    """The first of `keys` (other than RESUMABLE_CHANGES) on which two configs differ."""
+    return next((k for k in keys if k not in RESUMABLE_CHANGES and getattr(a, k) != getattr(b, k)), None)
+
+
 def resume_config(args: argparse.Namespace, run_dir: pathlib.Path) -> config_lib.Config:
     """The saved config of `run_dir`, with the allowed changes; refuses contradictions."""
-    saved_path = run_dir / "config.yaml"
-    if not saved_path.is_file():
-        raise ConfigError(f"{str(run_dir)!r} is not a pi_jax run directory (no config.yaml)")
-    saved = config_lib.load(saved_path)
+    saved = load_run_config(run_dir)
     requested = requested_values(args)
     if args.config:
         requested = {**config_lib.load(args.config).to_dict(), **requested}
     checked = config_lib.from_dict(requested, base=saved)  # validates and converts types
-    for key in requested:
-        if key not in RESUMABLE_CHANGES and getattr(checked, key) != getattr(saved, key):
-            raise ConfigError(
-                f"cannot resume {str(run_dir)!r} with {key}={getattr(checked, key)!r}: "
-                f"the run was trained with {key}={getattr(saved, key)!r}"
-            )
+    key = first_conflict(checked, saved, requested)
+    if key:
+        raise ConfigError(
+            f"cannot resume {str(run_dir)!r} with {key}={getattr(checked, key)!r}: "
+            f"the run was trained with {key}={getattr(saved, key)!r}"
+        )
     return checked
 
 
@@ -84,18 +86,18 @@ def check_resumable(run_dir: pathlib.Path, config: config_lib.Config) -> None:
     """The run has a readable latest checkpoint written by the same config."""
     from pi_jax import checkpoints
 
-    mngr = checkpoints.manager(run_dir, create=False) if checkpoints.checkpoint_dir(run_dir).is_dir() else None
-    if mngr is None:
-        raise ConfigError(f"no checkpoint in {checkpoints.checkpoint_dir(run_dir)}; nothing to resume")
-    step = checkpoints.resolve_step(mngr, None)
-    meta_config = config_lib.from_dict(checkpoints.restore_meta(mngr, step)["config"])
-    mngr.close()
-    for key in config_lib.FIELDS:
-        if key not in RESUMABLE_CHANGES and getattr(meta_config, key) != getattr(config, key):
-            raise ConfigError(
-                f"checkpoint {step} of {str(run_dir)!r} was written with {key}={getattr(meta_config, key)!r}, "
-                f"but config.yaml says {getattr(config, key)!r}"
-            )
+    mngr = checkpoints.open_existing(run_dir)
+    try:
+        step = checkpoints.resolve_step(mngr, None)
+        meta_config = config_lib.from_dict(checkpoints.restore_meta(mngr, step)["config"])
+    finally:
+        mngr.close()
+    key = first_conflict(meta_config, config, config_lib.FIELDS)
+    if key:
+        raise ConfigError(
+            f"checkpoint {step} of {str(run_dir)!r} was written with {key}={getattr(meta_config, key)!r}, "
+            f"but config.yaml says {getattr(config, key)!r}"
+        )
 
 
 def check_run_dir(run_dir: pathlib.Path) -> None:

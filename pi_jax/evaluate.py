@@ -72,21 +72,18 @@ def evaluate(run_dir, episodes: int = 10, branch: str = "all", seed: int | None 
     import jax
     import numpy as np
 
-    from pi_jax.policy import branch_choices, branch_weights, load_seeds
+    from pi_jax.policy import branch_choices, branch_weights, check_branch, check_seed, load_seeds
 
     config, step, tree = load_seeds(run_dir, step)
-    choices = branch_choices(config.policy)
-    if branch not in choices:
-        raise ConfigError(f"branch {branch!r} is not available for policy {config.policy!r}; choose from: {', '.join(choices)}")
+    check_branch(config.policy, branch)
     seeds = list(range(1, config.seeds + 1))
     if seed is not None:
-        if seed not in seeds:
-            raise ConfigError(f"seed {seed} is not in this run; it has seeds 1 to {config.seeds}")
+        check_seed(config, seed)
         seeds = [seed]
         tree = jax.tree.map(lambda x: x[seed - 1 : seed], tree)
     evaluator = build_evaluator(config, int(tree["params"]["log_std"].shape[-1]), episodes, deterministic)
     keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.PRNGKey(10_000), s))(np.array(seeds))
-    branches = list(choices) if branch == "all" else [branch]
+    branches = list(branch_choices(config.policy)) if branch == "all" else [branch]
     results = {}
     for name in branches:
         returns = np.asarray(evaluator(tree, branch_weights(config.policy, name), keys))

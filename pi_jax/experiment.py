@@ -237,7 +237,7 @@ def train(
                         state, status = new_state, "diverged"
                         log(f"pi_jax: NaN or infinity in the loss or parameters within updates "
                             f"{done_updates + 1}-{done_updates + n}; stopped. The last good checkpoint "
-                            f"is update {last_saved}" if last_saved else
+                            f"is update {last_saved}" if last_saved is not None else
                             "pi_jax: NaN or infinity in the loss or parameters; stopped before any checkpoint")
                         break
                     state = new_state

@@ -23,10 +23,10 @@ import numpy as np
 from brax.training.acme import running_statistics, specs
 
 from pi_jax import checkpoints
-from pi_jax import config as config_lib
 from pi_jax.config import Config, ConfigError
 from pi_jax.networks import POLICY_BRANCHES, make_policy
 from pi_jax.ppo.trainer import normalize_observations
+from pi_jax.run_dir import load_run_config
 
 ALL = "all"
 
@@ -34,6 +34,19 @@ ALL = "all"
 def branch_choices(policy_name: str) -> tuple[str, ...]:
     """The `branch` values a policy accepts: "all", plus each branch of `pi`."""
     return (ALL, *POLICY_BRANCHES["pi"]) if policy_name == "pi" else (ALL,)
+
+
+def check_branch(policy_name: str, branch: str) -> None:
+    if branch not in branch_choices(policy_name):
+        raise ConfigError(
+            f"branch {branch!r} is not available for policy {policy_name!r}; "
+            f"choose from: {', '.join(branch_choices(policy_name))}"
+        )
+
+
+def check_seed(config: Config, seed: int) -> None:
+    if not 1 <= seed <= config.seeds:
+        raise ConfigError(f"seed {seed} is not in this run; it has seeds 1 to {config.seeds}")
 
 
 def branch_weights(policy_name: str, branch: str) -> np.ndarray:
@@ -53,11 +66,7 @@ class Policy:
     """One seed's trained policy (see the module docstring)."""
 
     def __init__(self, config: Config, params: dict, obs_stats, branch: str = ALL, step: int | None = None):
-        if branch not in branch_choices(config.policy):
-            raise ConfigError(
-                f"branch {branch!r} is not available for policy {config.policy!r}; "
-                f"choose from: {', '.join(branch_choices(config.policy))}"
-            )
+        check_branch(config.policy, branch)
         self.config, self.branch, self.step = config, branch, step
         self.module = make_policy(config, int(params["log_std"].shape[-1]))
         self.params, self.obs_stats = params, obs_stats
@@ -111,18 +120,6 @@ def locate(path: str | pathlib.Path, step: int | None) -> tuple[pathlib.Path, in
     return path, step
 
 
-def load_run_config(run_dir: pathlib.Path) -> Config:
-    if not (run_dir / "config.yaml").is_file():
-        raise ConfigError(f"{str(run_dir)!r} is not a pi_jax run directory (no config.yaml)")
-    return config_lib.load(run_dir / "config.yaml")
-
-
-def open_checkpoints(run_dir: pathlib.Path):
-    if not checkpoints.checkpoint_dir(run_dir).is_dir():
-        raise checkpoints.CheckpointError(f"no checkpoint in {checkpoints.checkpoint_dir(run_dir)}")
-    return checkpoints.manager(run_dir, create=False)
-
-
 def abstract_policy_tree(config: Config, obs_size: int, action_size: int):
     """Shapes of the checkpoint's `policy` item: [S] seeds of params and obs stats."""
     module = make_policy(config, action_size)
@@ -140,7 +137,7 @@ def load_seeds(path: str | pathlib.Path, step: int | None = None):
     """(config, step, policy tree with all seeds [S]) of a run directory or checkpoint step."""
     run_dir, step = locate(path, step)
     config = load_run_config(run_dir)
-    mngr = open_checkpoints(run_dir)
+    mngr = checkpoints.open_existing(run_dir)
     try:
         step = checkpoints.resolve_step(mngr, step)
         meta = checkpoints.restore_meta(mngr, step)
@@ -154,7 +151,6 @@ def load_seeds(path: str | pathlib.Path, step: int | None = None):
 def load_policy(path: str | pathlib.Path, seed: int = 1, step: int | None = None, branch: str = ALL) -> Policy:
     """The trained policy of `seed` from a run directory (latest checkpoint) or one checkpoint step."""
     config, step, tree = load_seeds(path, step)
-    if not 1 <= seed <= config.seeds:
-        raise ConfigError(f"seed {seed} is not in this run; it has seeds 1 to {config.seeds}")
+    check_seed(config, seed)
     one = jax.tree.map(lambda x: x[seed - 1], tree)
     return Policy(config, one["params"], one["obs_stats"], branch=branch, step=step)

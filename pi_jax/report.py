@@ -26,7 +26,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from pi_jax.config import ConfigError, POLICIES
-from pi_jax.run_dir import read_metrics
+from pi_jax.run_dir import load_run_config, read_metrics
 
 POLICY_COLOURS = {
     "pi": "tab:red", "scn": "tab:blue", "mlp": "tab:green",
@@ -68,12 +68,10 @@ def carry_forward(values: np.ndarray) -> np.ndarray:
 
 def load_run(run_dir: str | pathlib.Path) -> RunCurves:
     """Reads config.yaml, metrics.csv and (if present) summary.json of a run directory."""
-    from pi_jax import config as config_lib
-
     run_dir = pathlib.Path(run_dir)
-    if not (run_dir / "config.yaml").is_file() or not (run_dir / "metrics.csv").is_file():
-        raise ConfigError(f"{str(run_dir)!r} is not a pi_jax run directory (no config.yaml or metrics.csv)")
-    config = config_lib.load(run_dir / "config.yaml")
+    config = load_run_config(run_dir)
+    if not (run_dir / "metrics.csv").is_file():
+        raise ConfigError(f"{str(run_dir)!r} is not a pi_jax run directory (no metrics.csv)")
     rows = read_metrics(run_dir)
     notes = []
     steps = sorted({int(r["env_steps"]) for r in rows})

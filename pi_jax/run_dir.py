@@ -18,13 +18,15 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
-from pi_jax.config import Config
+from pi_jax import config as config_lib
+from pi_jax.config import Config, ConfigError
 
 METRIC_COLUMNS = (
     "episode_return", "episode_length", "episodes", "terminations", "loss",
     "policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction", "log_std",
 )
 CSV_COLUMNS = ("update", "env_steps", "seed", *METRIC_COLUMNS, "wall_seconds")
+CSV_HEADER = ",".join(CSV_COLUMNS) + "\n"
 
 
 def write_atomic(path: pathlib.Path, text: str) -> None:
@@ -32,6 +34,14 @@ def write_atomic(path: pathlib.Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
+
+
+def load_run_config(run_dir: str | pathlib.Path) -> Config:
+    """The saved config of a run directory; ConfigError if it is not one."""
+    path = pathlib.Path(run_dir) / "config.yaml"
+    if not path.is_file():
+        raise ConfigError(f"{str(run_dir)!r} is not a pi_jax run directory (no config.yaml)")
+    return config_lib.load(path)
 
 
 def default_run_dir(config: Config, timestamp: str) -> pathlib.Path:
@@ -56,7 +66,7 @@ class RunWriter:
         write_atomic(self.run_dir / "config.yaml", yaml.safe_dump(config.to_dict(), sort_keys=False))
         metrics_path = self.run_dir / "metrics.csv"
         if resume_after_update is None:
-            write_atomic(metrics_path, ",".join(CSV_COLUMNS) + "\n")
+            write_atomic(metrics_path, CSV_HEADER)
         else:
             keep_metrics_until(metrics_path, resume_after_update)
         self._csv_file = open(metrics_path, "a", newline="")
@@ -124,8 +134,8 @@ def _jsonable(value: Any) -> Any:
 def keep_metrics_until(path: pathlib.Path, last_update: int) -> None:
     """Rewrites metrics.csv (atomically) without the rows of updates after `last_update`."""
     lines = path.read_text().splitlines(keepends=True) if path.exists() else []
-    if not lines or lines[0].strip() != ",".join(CSV_COLUMNS):
-        lines = [",".join(CSV_COLUMNS) + "\n"] + lines[1:]
+    if not lines or lines[0] != CSV_HEADER:
+        lines = [CSV_HEADER] + lines[1:]
     kept = [line for line in lines[1:] if line.strip() and int(line.split(",", 1)[0]) <= last_update]
     write_atomic(path, "".join([lines[0], *kept]))
 
