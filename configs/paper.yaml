@@ -6,11 +6,13 @@ policy: pi
 seeds: 5
 backend: mjx
 episode_length: 1000
+ls_iterations: 8
 total_steps: 2000000
 num_envs: 32
 rollout_length: 64
 num_epochs: 10
 num_minibatches: 32
+rollout_batching: map
 updates_per_chunk: 4
 checkpoint_every: 20
 keep_checkpoints: 3

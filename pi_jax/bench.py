@@ -85,7 +85,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--updates", type=int, default=2, help="updates per timed trainer call")
     parser.add_argument("--envs-per-seed", type=int, help="override num_envs (e.g. larger on a GPU)")
     parser.add_argument("--config", default="paper", help="base config (file or preset)")
-    parser.add_argument("--seed-batching", choices=("vmap", "map"), help="override seed_batching")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override any config key, as in train.py (repeatable)")
     parser.add_argument("--physics-steps", type=int, default=64, help="steps per timed physics call")
     parser.add_argument("--groups", default="", help="comma-separated group sizes to try (default: divisors)")
     parser.add_argument("--out", default="bench.json")
@@ -98,8 +99,7 @@ def main(argv: list[str] | None = None) -> int:
         values = {"env": args.env, "policy": args.policy, "seeds": args.seeds}
         if args.envs_per_seed:
             values["num_envs"] = args.envs_per_seed
-        if args.seed_batching:
-            values["seed_batching"] = args.seed_batching
+        values.update(config_lib.parse_override(text) for text in args.set)
         config = config_lib.from_dict(values, base=config_lib.load(args.config))
         if args.updates < 1 or args.physics_steps < 1:
             raise ConfigError("--updates and --physics-steps must be at least 1")
@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     from pi_jax.envs import Env
     from pi_jax.experiment import peak_memory_mb
 
-    env = Env(config.env, config.backend, config.episode_length)
+    env = Env.from_config(config)
     total = config.seeds * config.num_envs
     sizes = [int(g) for g in args.groups.split(",") if g] or [g for g in (16, 32, 64, 128) if total % g == 0 and g < total]
     layouts = {}
@@ -119,11 +119,11 @@ def main(argv: list[str] | None = None) -> int:
               f"{layouts[f'{total // group}x{group}']:,.0f} env steps/s", flush=True)
     trainer = trainer_throughput(config, args.updates)
     best_layout = max(layouts, key=layouts.get)
-    trainer_layout = f"1x{total}" if config.seed_batching == "vmap" else f"{config.seeds}x{config.num_envs}"
+    trainer_layout = f"1x{total}" if config.rollout_batching == "vmap" else f"{config.seeds}x{config.num_envs}"
     result = {
         "env": config.env, "policy": config.policy, "seeds": config.seeds, "envs_per_seed": config.num_envs,
         "backend": env.backend, "physics_env_steps_per_second": layouts,
-        "seed_batching": config.seed_batching,
+        "rollout_batching": config.rollout_batching,
         "trainer_layout": trainer_layout,
         "best_physics_layout": best_layout,
         "trainer": trainer,

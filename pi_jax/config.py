@@ -29,7 +29,7 @@ TASKS = (
 )
 POLICIES = ("pi", "mlp", "scn", "linear", "nonlinear", "lstm")
 BACKENDS = ("mjx", "generalized", "positional")
-SEED_BATCHING = ("vmap", "map")
+ROLLOUT_BATCHING = ("map", "vmap")
 
 
 class ConfigError(ValueError):
@@ -56,6 +56,10 @@ class Config:
     """Brax physics backend, one of `BACKENDS` (swimmer runs on `generalized` only)."""
     episode_length: int = 1000
     """Steps before a time-limit truncation."""
+    ls_iterations: int = 8
+    """MJX solver line-search iterations (`opt.ls_iterations`; MuJoCo's default is 50). MJX
+    runs all of them for every env under vmap; see `python -m pi_jax.physics_check`.
+    Used by the `mjx` backend only."""
 
     # --- budget and batch layout
     total_steps: int = 2_000_000
@@ -68,9 +72,10 @@ class Config:
     """Passes over each rollout."""
     num_minibatches: int = 32
     """Minibatches per epoch; must divide `num_envs`."""
-    seed_batching: str = "vmap"
-    """How seeds share the compiled program: `vmap` (one batch of seeds x envs) or `map`
-    (seeds one after another with `lax.map`, so the physics batch is `num_envs`)."""
+    rollout_batching: str = "map"
+    """How the seeds act: `map` (one seed after another with `lax.map`, so the physics batch
+    is `num_envs`; fastest on a CPU) or `vmap` (one physics batch of seeds x envs; for a
+    GPU). Learning always vmaps the seeds. Both compute the same thing."""
     updates_per_chunk: int = 4
     """Updates per compiled call; the host logs and shows progress between calls."""
     checkpoint_every: int = 20
@@ -247,14 +252,14 @@ def validated(config: Config) -> Config:
     _check(c.policy in POLICIES, f"unknown policy {c.policy!r}; valid policies: {', '.join(POLICIES)}")
     _check(c.backend in BACKENDS, f"unknown backend {c.backend!r}; valid backends: {', '.join(BACKENDS)}")
     _check(
-        c.seed_batching in SEED_BATCHING,
-        f"unknown seed_batching {c.seed_batching!r}; valid: {', '.join(SEED_BATCHING)}",
+        c.rollout_batching in ROLLOUT_BATCHING,
+        f"unknown rollout_batching {c.rollout_batching!r}; valid: {', '.join(ROLLOUT_BATCHING)}",
     )
     for name in (
         "seeds", "total_steps", "num_envs", "rollout_length", "num_epochs",
         "num_minibatches", "updates_per_chunk", "episode_length",
         "checkpoint_every", "keep_checkpoints",
-        "lstm_hidden_size", "lstm_layers", "lstm_head_size",
+        "lstm_hidden_size", "lstm_layers", "lstm_head_size", "ls_iterations",
     ):
         _check(getattr(c, name) >= 1, f"{name} must be at least 1, got {getattr(c, name)}")
     _check(

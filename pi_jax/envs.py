@@ -71,7 +71,10 @@ class StepInfo(NamedTuple):
 class Env:
     """One brax task with episode time limit and automatic reset; pure methods."""
 
-    def __init__(self, task: str, backend: str = "mjx", episode_length: int = 1000):
+    def __init__(
+        self, task: str, backend: str = "mjx", episode_length: int = 1000,
+        ls_iterations: int | None = None,
+    ):
         if task not in TASKS:
             raise ValueError(f"unknown env {task!r}; valid envs: {', '.join(TASKS)}")
         if backend not in BACKENDS:
@@ -82,6 +85,22 @@ class Env:
         with warnings.catch_warnings():  # brax's notice that it is no longer maintained
             warnings.simplefilter("ignore", UserWarning)
             self._env = brax_envs.get_environment(task, backend=self.backend)
+        if ls_iterations is not None and self.backend == "mjx":
+            self._env.sys = self.physics_model(ls_iterations)
+
+    @classmethod
+    def from_config(cls, config) -> "Env":
+        """The environment a `Config` trains on (task, backend, time limit, solver setting)."""
+        return cls(config.env, config.backend, config.episode_length, config.ls_iterations)
+
+    @property
+    def brax_env(self):
+        """The wrapped brax `PipelineEnv` (for physics checks and rendering)."""
+        return self._env
+
+    def physics_model(self, ls_iterations: int):
+        """This task's MJX model with `opt.ls_iterations` set (see `pi_jax.physics_check`)."""
+        return self._env.sys.tree_replace({"opt.ls_iterations": ls_iterations})
 
     @property
     def observation_size(self) -> int:

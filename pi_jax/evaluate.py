@@ -58,7 +58,7 @@ def build_evaluator(config, action_size: int, episodes: int, deterministic: bool
     from pi_jax.envs import Env
     from pi_jax.networks import make_policy
 
-    env = Env(config.env, config.backend, config.episode_length)
+    env = Env.from_config(config)
     module = make_policy(config, action_size)
     one_seed = functools.partial(
         episode_returns, env, module, config, episodes=episodes, deterministic=deterministic

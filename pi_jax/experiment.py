@@ -47,15 +47,10 @@ class Program:
 
 
 def build_program(config: Config) -> Program:
-    env = Env(config.env, config.backend, config.episode_length)
+    env = Env.from_config(config)
     trainer = PPOTrainer(config, env)
     init = jax.jit(jax.vmap(trainer.init))
-    if config.seed_batching == "vmap":
-        all_seeds = jax.vmap(trainer.run_chunk, in_axes=(0, None))
-    else:  # "map": one seed after another inside the program; the physics batch is num_envs
-        def all_seeds(states, num_updates):
-            return jax.lax.map(lambda state: trainer.run_chunk(state, num_updates), states)
-    chunk = jax.jit(all_seeds, donate_argnums=0)
+    chunk = jax.jit(trainer.run_chunk, donate_argnums=0)
     return Program(trainer, init, chunk)
 
 

@@ -22,7 +22,7 @@ def test_loss_replays_the_rollout_exactly(tiny_config):
     leaks between steps. Short episodes give terminations and truncations.
     """
     config = tiny_config.replace(seeds=1, episode_length=6, rollout_length=24)
-    trainer = PPOTrainer(config, Env(config.env, config.backend, config.episode_length))
+    trainer = PPOTrainer(config, Env.from_config(config))
 
     def two_rollouts(key):
         state = trainer.init(key)
@@ -91,12 +91,13 @@ def test_pi_learns_inverted_pendulum(tmp_path):
     assert not math.isnan(first_returns["average_reward"])
 
 
-def test_seeds_one_after_another_equal_seeds_vmapped(tiny_config, tiny_run):
-    """seed_batching="map" runs the same per-seed program for each seed in turn."""
-    _, vmapped, _ = tiny_run
-    mapped_all = build_program(tiny_config.replace(seed_batching="map"))
-    state = mapped_all.init(seed_keys(2))
+def test_seeds_acting_in_one_batch_equal_seeds_acting_in_turn(tiny_config, tiny_run):
+    """rollout_batching="vmap" (one physics batch) computes what the default "map" does."""
+    _, mapped, _ = tiny_run
+    assert tiny_config.rollout_batching == "map"
+    vmapped_all = build_program(tiny_config.replace(rollout_batching="vmap"))
+    state = vmapped_all.init(seed_keys(2))
     for _ in range(tiny_config.num_updates // tiny_config.updates_per_chunk):
-        state, _ = mapped_all.chunk(state, jnp.int32(tiny_config.updates_per_chunk))
-    for a, b in zip(jax.tree.leaves(state.params), jax.tree.leaves(vmapped.params)):
+        state, _ = vmapped_all.chunk(state, jnp.int32(tiny_config.updates_per_chunk))
+    for a, b in zip(jax.tree.leaves(state.params), jax.tree.leaves(mapped.params)):
         np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)

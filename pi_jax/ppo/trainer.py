@@ -1,18 +1,22 @@
 """The compiled PPO program: training state, one update, and chunks of updates.
 
 `PPOTrainer(config, env)` binds the hyperparameters; its methods are pure
-functions of one seed's `TrainState` that the driver vmaps over seeds and jits:
+functions of one seed's `TrainState`:
 
     init(key)                      -> TrainState
-    update(state)                  -> (TrainState, metrics)        one PPO update
-    run_chunk(state, num_updates)  -> (TrainState, metrics [K])    K = updates_per_chunk
+    collect(state)                 -> (TrainState, rollout data, metrics)   acting
+    learn(state, data, key)        -> (TrainState, metrics)        the PPO epochs
+    update(state)                  -> (TrainState, metrics)        collect, then learn
+
+`run_chunk(states, num_updates)` runs K = updates_per_chunk updates of all seeds
+(leading axis [S]) and is what the driver jits.
 
 Metrics are reduced inside the program to a handful of scalars per update.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
 import jax
 import jax.numpy as jnp
@@ -183,8 +187,13 @@ class PPOTrainer:
         )
 
     # --------------------------------------------------------------- update
-    def update(self, state: TrainState) -> tuple[TrainState, dict[str, jax.Array]]:
-        """Collects one rollout per environment and runs the PPO epochs on it."""
+    def collect(self, state: TrainState) -> tuple[TrainState, Minibatch, jax.Array, dict[str, jax.Array]]:
+        """Acts for one rollout and prepares the learner's data; the parameters are unchanged.
+
+        Returns the state after acting (environments, statistics, episode records
+        and key moved on), the whole rollout as one `Minibatch` [T, N, ...], the
+        key for `learn`'s minibatch order and the rollout's episode metrics.
+        """
         c = self.config
         key, reset_key, rollout_key, epoch_key = jax.random.split(state.key, 4)
         actor = state.actor._replace(
@@ -216,13 +225,7 @@ class PPOTrainer:
             carry=state.actor.carry, obs=obs, starts=traj.starts, actions=traj.actions,
             log_probs=traj.log_probs, values=values, advantages=advantages, returns=returns,
         )
-        (params, opt_state), losses = jax.lax.scan(
-            lambda carry, k: self._epoch(carry, k, data),
-            (state.params, state.opt_state),
-            jax.random.split(epoch_key, c.num_epochs),
-        )
         recent_returns, episodes_finished = self.record_episodes(state, traj)
-
         done = jnp.logical_or(traj.terminations, traj.truncations)
         finished = done.sum(dtype=jnp.int32)
         metrics = {
@@ -230,12 +233,8 @@ class PPOTrainer:
             "episode_return": traj.episode_returns.sum() / jnp.maximum(finished, 1),
             "episode_length": traj.episode_lengths.sum() / jnp.maximum(finished, 1),
             "terminations": traj.terminations.sum(dtype=jnp.int32),
-            **jax.tree.map(jnp.mean, losses),
-            "log_std": params["log_std"].mean(),
         }
-        new_state = TrainState(
-            params=params,
-            opt_state=opt_state,
+        new_state = state.replace(
             obs_stats=obs_stats,
             return_stats=return_stats,
             discounted_return=discounted_return,
@@ -243,23 +242,65 @@ class PPOTrainer:
             recent_returns=recent_returns,
             episodes_finished=episodes_finished,
             key=key,
-            update_count=state.update_count + 1,
         )
-        return new_state, metrics
+        return new_state, data, epoch_key, metrics
 
-    def run_chunk(self, state: TrainState, num_updates: jax.Array):
-        """Runs `updates_per_chunk` update slots, the first `num_updates` of them for real.
+    def learn(
+        self, state: TrainState, data: Minibatch, epoch_key: jax.Array
+    ) -> tuple[TrainState, dict[str, jax.Array]]:
+        """The PPO epochs on one rollout `data` [T, N, ...] (from `collect`); mean losses."""
+        (params, opt_state), losses = jax.lax.scan(
+            lambda carry, k: self._epoch(carry, k, data),
+            (state.params, state.opt_state),
+            jax.random.split(epoch_key, self.config.num_epochs),
+        )
+        new_state = state.replace(
+            params=params, opt_state=opt_state, update_count=state.update_count + 1
+        )
+        return new_state, {**jax.tree.map(jnp.mean, losses), "log_std": params["log_std"].mean()}
 
-        `num_updates` is a traced scalar shared by all seeds, so the last, partial
-        chunk of a run uses the same compiled program (skipped slots are a real
-        `lax.cond` branch, not computed). Metrics are [updates_per_chunk].
+    def update(self, state: TrainState) -> tuple[TrainState, dict[str, jax.Array]]:
+        """One PPO update of one seed: `collect`, then `learn`."""
+        state, data, epoch_key, rollout_metrics = self.collect(state)
+        state, learn_metrics = self.learn(state, data, epoch_key)
+        return state, {**rollout_metrics, **learn_metrics}
+
+    def run_chunk(self, states: TrainState, num_updates: jax.Array):
+        """Runs `updates_per_chunk` update slots of all seeds, the first `num_updates` for real.
+
+        `states` has a leading seed axis [S]. Acting runs the seeds as
+        `config.rollout_batching` says (one vmapped physics batch, or one seed
+        after another), learning always vmaps them. `num_updates` is a traced
+        scalar, so the last, partial chunk of a run uses the same compiled program
+        (skipped slots are a real `lax.cond` branch, not computed).
+        Returns (states, metrics [S, updates_per_chunk]).
         """
-        metric_shapes = jax.eval_shape(self.update, state)[1]
+        collect = over_seeds(self.collect, self.config.rollout_batching)
+        learn = jax.vmap(self.learn)
 
-        def skip(state):
-            return state, jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), metric_shapes)
+        def update_all(states):
+            states, data, epoch_keys, rollout_metrics = collect(states)
+            states, learn_metrics = learn(states, data, epoch_keys)
+            return states, {**rollout_metrics, **learn_metrics}
 
-        def slot(state, index):
-            return jax.lax.cond(index < num_updates, self.update, skip, state)
+        metric_shapes = jax.eval_shape(update_all, states)[1]
 
-        return jax.lax.scan(slot, state, jnp.arange(self.config.updates_per_chunk))
+        def skip(states):
+            return states, jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), metric_shapes)
+
+        def slot(states, index):
+            return jax.lax.cond(index < num_updates, update_all, skip, states)
+
+        states, metrics = jax.lax.scan(slot, states, jnp.arange(self.config.updates_per_chunk))
+        return states, jax.tree.map(lambda m: jnp.swapaxes(m, 0, 1), metrics)
+
+
+def over_seeds(fn: Callable, batching: str) -> Callable:
+    """`fn` of one seed's arguments, applied to arguments with a leading seed axis.
+
+    "vmap" batches the seeds together; "map" runs them one after another
+    (`lax.map`), so each sees only its own batch.
+    """
+    if batching == "vmap":
+        return jax.vmap(fn)
+    return lambda *args: jax.lax.map(lambda xs: fn(*xs), args)

@@ -1,0 +1,170 @@
+"""Are MJX's solver settings faithful? MJX against C MuJoCo on the same model.
+
+    python -m pi_jax.physics_check [--env hopper] [--ls-iterations 50,6] [--steps 200]
+
+MJX runs its line search as a fixed-length loop: under `vmap` every environment
+pays for all `opt.ls_iterations` evaluations (MuJoCo's default is 50), while C
+MuJoCo stops as soon as the search converges. Fewer iterations are only
+acceptable if the physics stays what C MuJoCo computes. This module measures that:
+
+1. It rolls out C MuJoCo (float64, the model's own settings) for `steps` env
+   steps of random actions in [-1, 1], with the task's `n_frames` substeps per
+   env step. The random actions make the body fall and touch the floor, so
+   the states include contact.
+2. One-step error: from every visited state it takes one env step with MJX at
+   each `ls_iterations` and compares it with C MuJoCo's step from the same state
+   (both starting the solver cold). The error is the largest |difference| in
+   qpos and qvel, over all states.
+3. Open-loop drift: it replays the same actions in MJX from the same start and
+   gives the largest qpos difference from C MuJoCo over the whole trajectory.
+   Contact dynamics are chaotic, so this grows for any setting, 50 included;
+   what matters is that a smaller setting does not grow it more.
+
+It prints a table and can write JSON; `tests/test_physics_check.py` checks the
+trainer's default against its reference on hopper.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import NamedTuple
+
+import numpy as np
+
+
+class Comparison(NamedTuple):
+    """How one MJX setting compares with C MuJoCo over one trajectory."""
+
+    ls_iterations: int
+    one_step_qpos: float
+    """Largest |qpos difference| after one env step from the same state."""
+    one_step_qvel: float
+    """Largest |qvel difference| after one env step from the same state."""
+    drift_qpos: float
+    """Largest |qpos difference| over the open-loop replay of the whole trajectory."""
+
+
+def c_mujoco_rollout(mj_model, qpos0: np.ndarray, qvel0: np.ndarray, actions: np.ndarray,
+                     n_frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """C MuJoCo states along a rollout: (qpos [T+1, nq], qvel [T+1, nv]); `actions` [T, nu]."""
+    import mujoco
+
+    data = mujoco.MjData(mj_model)
+    data.qpos[:], data.qvel[:] = qpos0, qvel0
+    qpos, qvel = [data.qpos.copy()], [data.qvel.copy()]
+    for action in actions:
+        data.ctrl[:] = action
+        for _ in range(n_frames):
+            mujoco.mj_step(mj_model, data)
+        qpos.append(data.qpos.copy())
+        qvel.append(data.qvel.copy())
+    return np.array(qpos), np.array(qvel)
+
+
+def c_mujoco_one_steps(mj_model, qpos: np.ndarray, qvel: np.ndarray, actions: np.ndarray,
+                       n_frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """One cold-started C MuJoCo env step from each state [T, ...]: (qpos [T, nq], qvel [T, nv])."""
+    import mujoco
+
+    next_qpos, next_qvel = [], []
+    for q, qd, action in zip(qpos, qvel, actions):
+        data = mujoco.MjData(mj_model)
+        data.qpos[:], data.qvel[:], data.ctrl[:] = q, qd, action
+        for _ in range(n_frames):
+            mujoco.mj_step(mj_model, data)
+        next_qpos.append(data.qpos.copy())
+        next_qvel.append(data.qvel.copy())
+    return np.array(next_qpos), np.array(next_qvel)
+
+
+def compare(task: str, ls_iterations: list[int], steps: int = 200, seed: int = 0) -> list[Comparison]:
+    """MJX at each line-search setting against C MuJoCo on `task` (see the module doc)."""
+    import jax
+    import jax.numpy as jnp
+
+    from pi_jax.envs import Env
+
+    env = Env(task, "mjx")
+    brax_env = env.brax_env
+    n_frames = brax_env._n_frames
+    mj_model = brax_env.sys.mj_model
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1.0, 1.0, (steps, env.action_size))
+    start = jax.device_get(brax_env.reset(jax.random.PRNGKey(seed)).pipeline_state)
+    qpos, qvel = c_mujoco_rollout(mj_model, np.asarray(start.qpos, np.float64),
+                                  np.asarray(start.qvel, np.float64), actions, n_frames)
+    reference_qpos, reference_qvel = c_mujoco_one_steps(mj_model, qpos[:-1], qvel[:-1], actions, n_frames)
+
+    results = []
+    for iterations in ls_iterations:
+        sys_ = env.physics_model(iterations)
+
+        def env_step(q, qd, action, sys_=sys_):
+            state = brax_env._pipeline.init(sys_, q, qd, None, None, False)
+            state = jax.lax.scan(
+                lambda s, _: (brax_env._pipeline.step(sys_, s, action, False), None),
+                state, None, n_frames,
+            )[0]
+            return state.qpos, state.qvel
+
+        def replay(q, qd, actions):
+            def one(state, action):
+                state = jax.lax.scan(
+                    lambda s, _: (brax_env._pipeline.step(sys_, s, action, False), None),
+                    state, None, n_frames,
+                )[0]
+                return state, state.qpos
+
+            state = brax_env._pipeline.init(sys_, q, qd, None, None, False)
+            return jax.lax.scan(one, state, actions)[1]
+
+        f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
+        one_qpos, one_qvel = jax.jit(jax.vmap(env_step))(f32(qpos[:-1]), f32(qvel[:-1]), f32(actions))
+        drift = jax.jit(replay)(f32(qpos[0]), f32(qvel[0]), f32(actions))
+        results.append(Comparison(
+            ls_iterations=iterations,
+            one_step_qpos=float(np.abs(np.asarray(one_qpos) - reference_qpos).max()),
+            one_step_qvel=float(np.abs(np.asarray(one_qvel) - reference_qvel).max()),
+            drift_qpos=float(np.abs(np.asarray(drift) - qpos[1:]).max()),
+        ))
+    return results
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pi_jax.physics_check",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="hopper")
+    parser.add_argument("--ls-iterations", default="50,6", help="comma-separated settings to compare")
+    parser.add_argument("--steps", type=int, default=200, help="env steps of the C MuJoCo rollout")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", help="also write the results as JSON here")
+    args = parser.parse_args(argv)
+
+    from pi_jax.config import TASKS
+    from pi_jax.envs import GENERALIZED_ONLY
+
+    try:
+        settings = [int(s) for s in args.ls_iterations.split(",") if s.strip()]
+    except ValueError:
+        parser.exit(2, f"{parser.prog}: error: --ls-iterations must be integers, got {args.ls_iterations!r}\n")
+    if args.env not in TASKS or args.env in GENERALIZED_ONLY:
+        parser.exit(2, f"{parser.prog}: error: --env must be an MJX task, got {args.env!r}\n")
+    if not settings or min(settings) < 1 or args.steps < 1:
+        parser.exit(2, f"{parser.prog}: error: --ls-iterations and --steps must be at least 1\n")
+
+    results = compare(args.env, settings, args.steps, args.seed)
+    print(f"{args.env}, {args.steps} env steps of random actions, MJX (float32) vs C MuJoCo (float64)")
+    print(f"{'ls_iterations':>13}  {'one-step qpos':>13}  {'one-step qvel':>13}  {'drift qpos':>10}")
+    for r in results:
+        print(f"{r.ls_iterations:>13}  {r.one_step_qpos:>13.2e}  {r.one_step_qvel:>13.2e}  {r.drift_qpos:>10.2e}")
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"env": args.env, "steps": args.steps, "seed": args.seed,
+                       "results": [r._asdict() for r in results]}, f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
