@@ -6,7 +6,7 @@ policy: pi
 seeds: 5
 backend: mjx
 episode_length: 1000
-ls_iterations: 8
+max_ls_iterations: 8
 total_steps: 2000000
 num_envs: 32
 rollout_length: 64

@@ -71,10 +71,23 @@ def trainer_throughput(config, updates: int) -> dict:
     start = time.perf_counter()
     chunk = program.chunk.lower(state, jnp.int32(updates)).compile()
     compile_seconds = time.perf_counter() - start
-    seconds, _ = time_third_call(lambda s, n: chunk(s, n)[0], state, jnp.int32(updates))
+    seconds, state = time_third_call(lambda s, n: chunk(s, n)[0], state, jnp.int32(updates))
     steps = updates * config.steps_per_update * config.seeds
+    acting, learning = update_phases(program.trainer, state)
     return {"env_steps_per_second": steps / seconds, "compile_seconds": compile_seconds,
-            "seconds_per_update": seconds / updates}
+            "seconds_per_update": seconds / updates,
+            "acting_seconds_per_update": acting, "learning_seconds_per_update": learning}
+
+
+def update_phases(trainer, state) -> tuple[float, float]:
+    """Seconds of one update's two phases, all seeds: acting (`collect_seeds`) and learning."""
+    import jax
+
+    collect = jax.jit(trainer.collect_seeds)
+    learn = jax.jit(trainer.learn_seeds)
+    acting, (state, data, keys, _) = time_third_call(lambda s: collect(s[0]), (state,))
+    learning, _ = time_third_call(lambda s: (learn(*s)[0], data, keys), (state, data, keys))
+    return acting, learning
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -132,6 +145,8 @@ def main(argv: list[str] | None = None) -> int:
         / layouts.get(trainer_layout, float("nan")),
         "peak_memory_mb": peak_memory_mb(),
     }
+    print(f"trainer: one update of all seeds takes {trainer['seconds_per_update']:.2f} s; acting alone "
+          f"{trainer['acting_seconds_per_update']:.2f} s, learning alone {trainer['learning_seconds_per_update']:.2f} s")
     print(f"trainer: {trainer['env_steps_per_second']:,.0f} env steps/s, compile {trainer['compile_seconds']:.0f} s; "
           f"{result['trainer_vs_best_physics']:.0%} of the best physics-only layout ({best_layout}); "
           f"peak memory {result['peak_memory_mb']:,.0f} MB")

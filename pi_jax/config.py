@@ -56,10 +56,11 @@ class Config:
     """Brax physics backend, one of `BACKENDS` (swimmer runs on `generalized` only)."""
     episode_length: int = 1000
     """Steps before a time-limit truncation."""
-    ls_iterations: int = 8
-    """MJX solver line-search iterations (`opt.ls_iterations`; MuJoCo's default is 50). MJX
-    runs all of them for every env under vmap; see `python -m pi_jax.physics_check`.
-    Used by the `mjx` backend only."""
+    max_ls_iterations: int = 8
+    """Cap on MJX's solver line-search iterations (`opt.ls_iterations`; MuJoCo's default is 50,
+    which hopper, walker2d and most tasks keep; brax already sets ant and humanoid to 4).
+    Under vmap MJX runs every iteration for every env, converged or not; 8 gives the same
+    physics as 50 on every task here (`python -m pi_jax.physics_check`). `mjx` backend only."""
 
     # --- budget and batch layout
     total_steps: int = 2_000_000
@@ -259,7 +260,7 @@ def validated(config: Config) -> Config:
         "seeds", "total_steps", "num_envs", "rollout_length", "num_epochs",
         "num_minibatches", "updates_per_chunk", "episode_length",
         "checkpoint_every", "keep_checkpoints",
-        "lstm_hidden_size", "lstm_layers", "lstm_head_size", "ls_iterations",
+        "lstm_hidden_size", "lstm_layers", "lstm_head_size", "max_ls_iterations",
     ):
         _check(getattr(c, name) >= 1, f"{name} must be at least 1, got {getattr(c, name)}")
     _check(

@@ -73,7 +73,7 @@ class Env:
 
     def __init__(
         self, task: str, backend: str = "mjx", episode_length: int = 1000,
-        ls_iterations: int | None = None,
+        max_ls_iterations: int | None = None,
     ):
         if task not in TASKS:
             raise ValueError(f"unknown env {task!r}; valid envs: {', '.join(TASKS)}")
@@ -85,13 +85,17 @@ class Env:
         with warnings.catch_warnings():  # brax's notice that it is no longer maintained
             warnings.simplefilter("ignore", UserWarning)
             self._env = brax_envs.get_environment(task, backend=self.backend)
-        if ls_iterations is not None and self.backend == "mjx":
-            self._env.sys = self.physics_model(ls_iterations)
+        if (
+            max_ls_iterations is not None
+            and self.backend == "mjx"
+            and self._env.sys.opt.ls_iterations > max_ls_iterations
+        ):
+            self._env.sys = self.physics_model(max_ls_iterations)
 
     @classmethod
     def from_config(cls, config) -> "Env":
         """The environment a `Config` trains on (task, backend, time limit, solver setting)."""
-        return cls(config.env, config.backend, config.episode_length, config.ls_iterations)
+        return cls(config.env, config.backend, config.episode_length, config.max_ls_iterations)
 
     @property
     def brax_env(self):

@@ -19,6 +19,8 @@ acceptable if the physics stays what C MuJoCo computes. This module measures tha
    gives the largest qpos difference from C MuJoCo over the whole trajectory.
    Contact dynamics are chaotic, so this grows for any setting, 50 included;
    what matters is that a smaller setting does not grow it more.
+4. The one-step qvel difference from MJX at the first setting compared (give
+   MuJoCo's default, 50, first): zero means the setting changes nothing at all.
 
 It prints a table and can write JSON; `tests/test_physics_check.py` checks the
 trainer's default against its reference on hopper.
@@ -44,6 +46,23 @@ class Comparison(NamedTuple):
     """Largest |qvel difference| after one env step from the same state."""
     drift_qpos: float
     """Largest |qpos difference| over the open-loop replay of the whole trajectory."""
+    one_step_qvel_vs_first: float
+    """Largest |qvel difference| after one env step from MJX at the first setting compared."""
+
+
+def c_model_like(mjx_model):
+    """The C MuJoCo model of a brax/MJX model, with the solver options brax changed copied over.
+
+    brax sets some tasks' solver options on the MJX model only (ant and humanoid: one Newton
+    iteration, Euler damping off), so the C model must get them too. The line search is
+    left at C MuJoCo's own setting: C stops as soon as it converges.
+    """
+    import copy
+
+    mj_model = copy.copy(mjx_model.mj_model)
+    mj_model.opt.iterations = int(mjx_model.opt.iterations)
+    mj_model.opt.disableflags = int(mjx_model.opt.disableflags)
+    return mj_model
 
 
 def c_mujoco_rollout(mj_model, qpos0: np.ndarray, qvel0: np.ndarray, actions: np.ndarray,
@@ -79,6 +98,16 @@ def c_mujoco_one_steps(mj_model, qpos: np.ndarray, qvel: np.ndarray, actions: np
     return np.array(next_qpos), np.array(next_qvel)
 
 
+def mjx_env_step(brax_env, model, pipeline_state, action):
+    """One env step of brax's MJX pipeline with `model`: `n_frames` physics steps at `action`."""
+    import jax
+
+    def physics_step(state, _):
+        return brax_env._pipeline.step(model, state, action), None
+
+    return jax.lax.scan(physics_step, pipeline_state, None, brax_env._n_frames)[0]
+
+
 def compare(task: str, ls_iterations: list[int], steps: int = 200, seed: int = 0) -> list[Comparison]:
     """MJX at each line-search setting against C MuJoCo on `task` (see the module doc)."""
     import jax
@@ -89,7 +118,7 @@ def compare(task: str, ls_iterations: list[int], steps: int = 200, seed: int = 0
     env = Env(task, "mjx")
     brax_env = env.brax_env
     n_frames = brax_env._n_frames
-    mj_model = brax_env.sys.mj_model
+    mj_model = c_model_like(brax_env.sys)
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1.0, 1.0, (steps, env.action_size))
     start = jax.device_get(brax_env.reset(jax.random.PRNGKey(seed)).pipeline_state)
@@ -97,37 +126,32 @@ def compare(task: str, ls_iterations: list[int], steps: int = 200, seed: int = 0
                                   np.asarray(start.qvel, np.float64), actions, n_frames)
     reference_qpos, reference_qvel = c_mujoco_one_steps(mj_model, qpos[:-1], qvel[:-1], actions, n_frames)
 
-    results = []
+    results, first_qvel = [], None
     for iterations in ls_iterations:
-        sys_ = env.physics_model(iterations)
+        model = env.physics_model(iterations)
 
-        def env_step(q, qd, action, sys_=sys_):
-            state = brax_env._pipeline.init(sys_, q, qd, None, None, False)
-            state = jax.lax.scan(
-                lambda s, _: (brax_env._pipeline.step(sys_, s, action, False), None),
-                state, None, n_frames,
-            )[0]
+        def one_step(q, qd, action, model=model):
+            state = mjx_env_step(brax_env, model, brax_env._pipeline.init(model, q, qd), action)
             return state.qpos, state.qvel
 
-        def replay(q, qd, actions):
-            def one(state, action):
-                state = jax.lax.scan(
-                    lambda s, _: (brax_env._pipeline.step(sys_, s, action, False), None),
-                    state, None, n_frames,
-                )[0]
+        def replay(q, qd, actions, model=model):
+            def step(state, action):
+                state = mjx_env_step(brax_env, model, state, action)
                 return state, state.qpos
 
-            state = brax_env._pipeline.init(sys_, q, qd, None, None, False)
-            return jax.lax.scan(one, state, actions)[1]
+            return jax.lax.scan(step, brax_env._pipeline.init(model, q, qd), actions)[1]
 
         f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
-        one_qpos, one_qvel = jax.jit(jax.vmap(env_step))(f32(qpos[:-1]), f32(qvel[:-1]), f32(actions))
+        one_qpos, one_qvel = jax.jit(jax.vmap(one_step))(f32(qpos[:-1]), f32(qvel[:-1]), f32(actions))
         drift = jax.jit(replay)(f32(qpos[0]), f32(qvel[0]), f32(actions))
+        one_qvel = np.asarray(one_qvel)
+        first_qvel = one_qvel if first_qvel is None else first_qvel
         results.append(Comparison(
             ls_iterations=iterations,
             one_step_qpos=float(np.abs(np.asarray(one_qpos) - reference_qpos).max()),
             one_step_qvel=float(np.abs(np.asarray(one_qvel) - reference_qvel).max()),
             drift_qpos=float(np.abs(np.asarray(drift) - qpos[1:]).max()),
+            one_step_qvel_vs_first=float(np.abs(one_qvel - first_qvel).max()),
         ))
     return results
 
@@ -136,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m pi_jax.physics_check",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="hopper")
-    parser.add_argument("--ls-iterations", default="50,6", help="comma-separated settings to compare")
+    parser.add_argument("--ls-iterations", default="50,8", help="comma-separated settings; the first is the reference")
     parser.add_argument("--steps", type=int, default=200, help="env steps of the C MuJoCo rollout")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", help="also write the results as JSON here")
@@ -156,9 +180,11 @@ def main(argv: list[str] | None = None) -> int:
 
     results = compare(args.env, settings, args.steps, args.seed)
     print(f"{args.env}, {args.steps} env steps of random actions, MJX (float32) vs C MuJoCo (float64)")
-    print(f"{'ls_iterations':>13}  {'one-step qpos':>13}  {'one-step qvel':>13}  {'drift qpos':>10}")
+    print(f"{'ls_iterations':>13}  {'one-step qpos':>13}  {'one-step qvel':>13}  {'drift qpos':>10}  "
+          f"{'one-step qvel vs ' + str(settings[0]):>20}")
     for r in results:
-        print(f"{r.ls_iterations:>13}  {r.one_step_qpos:>13.2e}  {r.one_step_qvel:>13.2e}  {r.drift_qpos:>10.2e}")
+        print(f"{r.ls_iterations:>13}  {r.one_step_qpos:>13.2e}  {r.one_step_qvel:>13.2e}  {r.drift_qpos:>10.2e}  "
+              f"{r.one_step_qvel_vs_first:>20.2e}")
     if args.out:
         with open(args.out, "w") as f:
             json.dump({"env": args.env, "steps": args.steps, "seed": args.seed,

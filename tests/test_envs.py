@@ -14,6 +14,13 @@ def test_every_task_builds_by_name(task):
     assert env.backend == ("generalized" if task == "swimmer" else "mjx")
 
 
+def test_line_search_cap_lowers_but_never_raises_the_task_setting():
+    assert Env("hopper").brax_env.sys.opt.ls_iterations == 50  # MuJoCo's default, kept by brax
+    assert Env("hopper", max_ls_iterations=8).brax_env.sys.opt.ls_iterations == 8
+    assert Env("hopper", max_ls_iterations=100).brax_env.sys.opt.ls_iterations == 50
+    assert Env("ant", max_ls_iterations=8).brax_env.sys.opt.ls_iterations == 4  # brax's own
+
+
 def test_time_limit_truncates_resets_and_keeps_the_final_observation():
     env = Env("inverted_pendulum", episode_length=3)
 

@@ -265,6 +265,14 @@ class PPOTrainer:
         state, learn_metrics = self.learn(state, data, epoch_key)
         return state, {**rollout_metrics, **learn_metrics}
 
+    def collect_seeds(self, states: TrainState):
+        """`collect` for all seeds [S], batched as `config.rollout_batching` says."""
+        return over_seeds(self.collect, self.config.rollout_batching)(states)
+
+    def learn_seeds(self, states: TrainState, data: Minibatch, epoch_keys: jax.Array):
+        """`learn` for all seeds [S], vmapped."""
+        return jax.vmap(self.learn)(states, data, epoch_keys)
+
     def run_chunk(self, states: TrainState, num_updates: jax.Array):
         """Runs `updates_per_chunk` update slots of all seeds, the first `num_updates` for real.
 
@@ -275,12 +283,9 @@ class PPOTrainer:
         (skipped slots are a real `lax.cond` branch, not computed).
         Returns (states, metrics [S, updates_per_chunk]).
         """
-        collect = over_seeds(self.collect, self.config.rollout_batching)
-        learn = jax.vmap(self.learn)
-
         def update_all(states):
-            states, data, epoch_keys, rollout_metrics = collect(states)
-            states, learn_metrics = learn(states, data, epoch_keys)
+            states, data, epoch_keys, rollout_metrics = self.collect_seeds(states)
+            states, learn_metrics = self.learn_seeds(states, data, epoch_keys)
             return states, {**rollout_metrics, **learn_metrics}
 
         metric_shapes = jax.eval_shape(update_all, states)[1]
