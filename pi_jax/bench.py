@@ -1,15 +1,17 @@
 """Throughput benchmark: `python -m pi_jax.bench [--env hopper] [--policy pi] [--seeds 5] [--updates N]`.
 
 Measures, in one run on one machine:
-  1. physics-only throughput of the trainer's own environment layer (`pi_jax.envs.Env`),
-     random actions in [-1, 1], inside one compiled `lax.scan`, at the trainer's batch layout
-     (all seeds x envs vmapped together) and with the same total envs split into groups that
-     run one after another (`lax.map`), to find the best layout for MJX on this machine;
-  2. the trainer's throughput (env steps per second, all seeds, compile excluded);
+  1. physics-only throughput of the trainer's own environment layer (`pi_jax.envs.Env`, with
+     the config's solver setting), random actions in [-1, 1], inside one compiled `lax.scan`:
+     all seeds x envs in one vmapped batch, and the same total envs split into groups that run
+     one after another (`lax.map`), to find the best layout for MJX on this machine;
+  2. the trainer's throughput (env steps per second, all seeds, compile excluded), and the
+     seconds of one update's acting and learning phases timed apart;
   3. the trainer's compile time;
   4. peak resident memory.
 Every timing is of the third call of a compiled function (MJX >= 3.3.3 may compile a function
 a second time when fed its own output). It prints each figure and writes them as JSON.
+On a GPU, give a larger batch with `--envs-per-seed N` and `--set rollout_batching=vmap`.
 This is a benchmark, not a test: nothing asserts a speed.
 """
 
@@ -135,7 +137,8 @@ def main(argv: list[str] | None = None) -> int:
     trainer_layout = f"1x{total}" if config.rollout_batching == "vmap" else f"{config.seeds}x{config.num_envs}"
     result = {
         "env": config.env, "policy": config.policy, "seeds": config.seeds, "envs_per_seed": config.num_envs,
-        "backend": env.backend, "physics_env_steps_per_second": layouts,
+        "backend": env.backend, "ls_iterations": int(env.brax_env.sys.opt.ls_iterations),
+        "physics_env_steps_per_second": layouts,
         "rollout_batching": config.rollout_batching,
         "trainer_layout": trainer_layout,
         "best_physics_layout": best_layout,

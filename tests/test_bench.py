@@ -8,11 +8,14 @@ from pi_jax.bench import main
 def test_bench_runs_on_a_tiny_size_and_writes_json(tmp_path, capsys):
     out = tmp_path / "bench.json"
     argv = ["--config", "tiny", "--env", "inverted_pendulum", "--seeds", "1", "--updates", "1",
-            "--physics-steps", "4", "--groups", "2", "--out", str(out)]
+            "--physics-steps", "4", "--groups", "2", "--set", "max_ls_iterations=4", "--out", str(out)]
     assert main(argv) == 0
     result = json.loads(out.read_text())
     assert set(result["physics_env_steps_per_second"]) == {"1x4", "2x2"}
     assert result["trainer_layout"] == "1x4"
     assert result["trainer"]["env_steps_per_second"] > 0 and result["trainer"]["compile_seconds"] > 0
+    assert result["ls_iterations"] == 4  # the --set override reached the physics
+    assert result["trainer"]["acting_seconds_per_update"] > 0
+    assert result["trainer"]["learning_seconds_per_update"] > 0
     assert result["trainer_vs_best_physics"] > 0 and result["peak_memory_mb"] > 0
     assert "of the best physics-only layout" in capsys.readouterr().out

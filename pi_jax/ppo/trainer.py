@@ -4,12 +4,12 @@
 functions of one seed's `TrainState`:
 
     init(key)                      -> TrainState
-    collect(state)                 -> (TrainState, rollout data, metrics)   acting
-    learn(state, data, key)        -> (TrainState, metrics)        the PPO epochs
-    update(state)                  -> (TrainState, metrics)        collect, then learn
+    collect(state)                 -> (TrainState, data, key, metrics)   acting
+    learn(state, data, key)        -> (TrainState, metrics)              the PPO epochs
 
-`run_chunk(states, num_updates)` runs K = updates_per_chunk updates of all seeds
-(leading axis [S]) and is what the driver jits.
+One PPO update is `collect`, then `learn`. `run_chunk(states, num_updates)` runs
+K = updates_per_chunk updates of all seeds (leading axis [S]): acting for the
+seeds as `config.rollout_batching` says, learning vmapped. The driver jits it.
 
 Metrics are reduced inside the program to a handful of scalars per update.
 """
@@ -258,12 +258,6 @@ class PPOTrainer:
             params=params, opt_state=opt_state, update_count=state.update_count + 1
         )
         return new_state, {**jax.tree.map(jnp.mean, losses), "log_std": params["log_std"].mean()}
-
-    def update(self, state: TrainState) -> tuple[TrainState, dict[str, jax.Array]]:
-        """One PPO update of one seed: `collect`, then `learn`."""
-        state, data, epoch_key, rollout_metrics = self.collect(state)
-        state, learn_metrics = self.learn(state, data, epoch_key)
-        return state, {**rollout_metrics, **learn_metrics}
 
     def collect_seeds(self, states: TrainState):
         """`collect` for all seeds [S], batched as `config.rollout_batching` says."""
