@@ -129,9 +129,10 @@ def main(argv: list[str] | None = None) -> int:
     sizes = [int(g) for g in args.groups.split(",") if g] or [g for g in (16, 32, 64, 128) if total % g == 0 and g < total]
     layouts = {}
     for group in [total, *sizes]:
-        layouts[f"{total // group}x{group}"] = physics_throughput(env, total, group, args.physics_steps)
+        name = f"{total // group}x{group}"
+        layouts[name] = physics_throughput(env, total, group, args.physics_steps)
         print(f"physics only, {total} envs as {total // group} group(s) of {group}: "
-              f"{layouts[f'{total // group}x{group}']:,.0f} env steps/s", flush=True)
+              f"{layouts[name]:,.0f} env steps/s", flush=True)
     trainer = trainer_throughput(config, args.updates)
     best_layout = max(layouts, key=layouts.get)
     trainer_layout = f"1x{total}" if config.rollout_batching == "vmap" else f"{config.seeds}x{config.num_envs}"

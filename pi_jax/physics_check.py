@@ -1,6 +1,6 @@
 """Are MJX's solver settings faithful? MJX against C MuJoCo on the same model.
 
-    python -m pi_jax.physics_check [--env hopper] [--ls-iterations 50,6] [--steps 200]
+    python -m pi_jax.physics_check [--env hopper] [--ls-iterations 50,8] [--steps 200]
 
 MJX runs its line search as a fixed-length loop: under `vmap` every environment
 pays for all `opt.ls_iterations` evaluations (MuJoCo's default is 50), while C
@@ -65,6 +65,15 @@ def c_model_like(mjx_model):
     return mj_model
 
 
+def c_env_step(mj_model, data, action: np.ndarray, n_frames: int) -> None:
+    """One env step of C MuJoCo in place: `n_frames` physics steps at `action`."""
+    import mujoco
+
+    data.ctrl[:] = action
+    for _ in range(n_frames):
+        mujoco.mj_step(mj_model, data)
+
+
 def c_mujoco_rollout(mj_model, qpos0: np.ndarray, qvel0: np.ndarray, actions: np.ndarray,
                      n_frames: int) -> tuple[np.ndarray, np.ndarray]:
     """C MuJoCo states along a rollout: (qpos [T+1, nq], qvel [T+1, nv]); `actions` [T, nu]."""
@@ -74,9 +83,7 @@ def c_mujoco_rollout(mj_model, qpos0: np.ndarray, qvel0: np.ndarray, actions: np
     data.qpos[:], data.qvel[:] = qpos0, qvel0
     qpos, qvel = [data.qpos.copy()], [data.qvel.copy()]
     for action in actions:
-        data.ctrl[:] = action
-        for _ in range(n_frames):
-            mujoco.mj_step(mj_model, data)
+        c_env_step(mj_model, data, action, n_frames)
         qpos.append(data.qpos.copy())
         qvel.append(data.qvel.copy())
     return np.array(qpos), np.array(qvel)
@@ -90,9 +97,8 @@ def c_mujoco_one_steps(mj_model, qpos: np.ndarray, qvel: np.ndarray, actions: np
     next_qpos, next_qvel = [], []
     for q, qd, action in zip(qpos, qvel, actions):
         data = mujoco.MjData(mj_model)
-        data.qpos[:], data.qvel[:], data.ctrl[:] = q, qd, action
-        for _ in range(n_frames):
-            mujoco.mj_step(mj_model, data)
+        data.qpos[:], data.qvel[:] = q, qd
+        c_env_step(mj_model, data, action, n_frames)
         next_qpos.append(data.qpos.copy())
         next_qvel.append(data.qvel.copy())
     return np.array(next_qpos), np.array(next_qvel)
