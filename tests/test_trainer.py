@@ -74,6 +74,21 @@ def test_the_same_seed_twice_is_identical(tiny_config, single_seed_program):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
+def test_a_partial_chunk_runs_only_its_updates(tiny_config, single_seed_program):
+    """chunk(n=1) twice equals chunk(n=2) once; a skipped slot computes nothing and reports 0."""
+    assert tiny_config.updates_per_chunk == 2
+    program = single_seed_program
+    start = program.init(seed_keys(1))
+    whole, _ = program.chunk(start, jnp.int32(2))
+    half, metrics = program.chunk(program.init(seed_keys(1)), jnp.int32(1))
+    assert int(half.update_count[0]) == 1
+    assert float(metrics["loss"][0, 0]) != 0.0 and float(metrics["loss"][0, 1]) == 0.0
+    twice, _ = program.chunk(half, jnp.int32(1))
+    assert int(twice.update_count[0]) == 2
+    for a, b in zip(jax.tree.leaves(whole), jax.tree.leaves(twice)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
 def test_pi_learns_inverted_pendulum(tmp_path):
     """A random policy keeps the pole up for about 5 steps; PPO with `pi` must do far better."""
     from pi_jax import config as config_lib

@@ -268,14 +268,15 @@ class PPOTrainer:
         return jax.vmap(self.learn)(states, data, epoch_keys)
 
     def run_chunk(self, states: TrainState, num_updates: jax.Array):
-        """Runs `updates_per_chunk` update slots of all seeds, the first `num_updates` for real.
+        """Runs the first `num_updates` of `updates_per_chunk` update slots of all seeds.
 
         `states` has a leading seed axis [S]. Acting runs the seeds as
         `config.rollout_batching` says (one vmapped physics batch, or one seed
         after another), learning always vmaps them. `num_updates` is a traced
-        scalar, so the last, partial chunk of a run uses the same compiled program
-        (skipped slots are a real `lax.cond` branch, not computed).
-        Returns (states, metrics [S, updates_per_chunk]).
+        scalar: the updates are a `fori_loop` to it, so the last, partial chunk
+        of a run uses the same compiled program and computes only its updates.
+        (A `lax.cond` per slot did the same, but made each update 0.3 to 0.4 s slower.)
+        Returns (states, metrics [S, updates_per_chunk]); skipped slots' metrics are 0.
         """
         def update_all(states):
             states, data, epoch_keys, rollout_metrics = self.collect_seeds(states)
@@ -283,15 +284,17 @@ class PPOTrainer:
             return states, {**rollout_metrics, **learn_metrics}
 
         metric_shapes = jax.eval_shape(update_all, states)[1]
+        metrics = jax.tree.map(
+            lambda s: jnp.zeros((*s.shape, self.config.updates_per_chunk), s.dtype), metric_shapes
+        )
 
-        def skip(states):
-            return states, jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), metric_shapes)
+        def update_slot(index, carry):
+            states, metrics = carry
+            states, update_metrics = update_all(states)
+            metrics = jax.tree.map(lambda m, x: m.at[..., index].set(x), metrics, update_metrics)
+            return states, metrics
 
-        def slot(states, index):
-            return jax.lax.cond(index < num_updates, update_all, skip, states)
-
-        states, metrics = jax.lax.scan(slot, states, jnp.arange(self.config.updates_per_chunk))
-        return states, jax.tree.map(lambda m: jnp.swapaxes(m, 0, 1), metrics)
+        return jax.lax.fori_loop(0, num_updates, update_slot, (states, metrics))
 
 
 def over_seeds(fn: Callable, batching: str) -> Callable:
