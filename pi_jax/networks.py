@@ -30,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from pi_jax.config import Config
+from pi_jax.lstm import fused_lstm, scanned_cell_lstm
 
 Carry = Any
 
@@ -66,44 +67,45 @@ class MLP(nn.Module):
         )(x)
 
 
-class _ResettingLSTMStep(nn.Module):
-    """One time step of a stack of LSTM layers whose carry is zeroed at episode starts."""
+class LSTMStack(nn.Module):
+    """`num_layers` `nn.OptimizedLSTMCell`s over a sequence, the carry zeroed at episode starts.
+
+    `fused` (the default) runs each layer with `pi_jax.lstm.fused_lstm`, the
+    cell's arithmetic with a hand-written backward pass; `fused=False` scans the
+    cell itself and lets JAX differentiate it. Both use the same parameters.
+    """
 
     hidden_size: int
     num_layers: int
+    fused: bool = True
 
     @nn.compact
-    def __call__(self, carry: Carry, inputs: tuple[jax.Array, jax.Array]):
-        obs, start = inputs  # [B, obs_size], [B]
-        carry = jax.tree.map(lambda c: jnp.where(start[..., None], jnp.zeros_like(c), c), carry)
-        x, new_carry = obs, []
+    def __call__(self, carry: Carry, xs: jax.Array, starts: jax.Array):
+        """carry ((c, h), ...) [B, hidden] per layer, xs [T, B, in], starts [T, B] -> (carry, [T, B, hidden])."""
+        run_layer = fused_lstm if self.fused else scanned_cell_lstm
+        new_carry = []
         for layer in range(self.num_layers):
-            layer_carry, x = nn.OptimizedLSTMCell(self.hidden_size, name=f"layer_{layer}")(
-                carry[layer], x
-            )
+            cell = nn.OptimizedLSTMCell(self.hidden_size, name=f"layer_{layer}")
+            if self.is_initializing():
+                cell(carry[layer], xs[0])  # creates the cell's parameters
+            layer_carry, xs = run_layer(cell.variables["params"], carry[layer], xs, starts)
             new_carry.append(layer_carry)
-        return tuple(new_carry), x
+        return tuple(new_carry), xs
 
 
 class RecurrentBranch(nn.Module):
-    """The "integral" branch: LSTM layers scanned over time, then two dense layers."""
+    """The "integral" branch: LSTM layers over time, then two dense layers."""
 
     hidden_size: int
     num_layers: int
     head_size: int
     action_size: int
+    fused_lstm: bool = True
 
     @nn.compact
     def __call__(self, carry: Carry, obs: jax.Array, starts: jax.Array):
-        scanned = nn.scan(
-            _ResettingLSTMStep,
-            variable_broadcast="params",
-            split_rngs={"params": False},
-            in_axes=0,
-            out_axes=0,
-        )
-        carry, features = scanned(self.hidden_size, self.num_layers, name="lstm")(
-            carry, (obs, starts)
+        carry, features = LSTMStack(self.hidden_size, self.num_layers, self.fused_lstm, name="lstm")(
+            carry, obs, starts
         )
         return carry, MLP((self.head_size,), self.action_size, name="head")(features)
 
@@ -118,6 +120,8 @@ class BranchPolicy(nn.Module):
     lstm_head_size: int = 64
     nonlinear_hidden_sizes: tuple[int, ...] = (16, 16)
     mlp_hidden_sizes: tuple[int, ...] = (64, 64)
+    fused_lstm: bool = True
+    """Run the LSTM with its hand-written backward pass (`pi_jax.lstm`); False: autodiff."""
 
     @property
     def is_recurrent(self) -> bool:
@@ -137,7 +141,8 @@ class BranchPolicy(nn.Module):
             "mlp": lambda: MLP(self.mlp_hidden_sizes, self.action_size),
             "scn_nonlinear": lambda: MLP(self.mlp_hidden_sizes, self.action_size, output_bias=False),
             "lstm": lambda: RecurrentBranch(
-                self.lstm_hidden_size, self.lstm_layers, self.lstm_head_size, self.action_size
+                self.lstm_hidden_size, self.lstm_layers, self.lstm_head_size, self.action_size,
+                self.fused_lstm,
             ),
         }
         self.branch_modules = {name: builders[name]() for name in self.branch_names}

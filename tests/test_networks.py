@@ -111,3 +111,31 @@ def test_stepping_one_at_a_time_equals_the_whole_sequence():
         carry, mean = module.apply(params, carry, obs[t : t + 1], starts[t : t + 1])
         steps.append(mean[0])
     np.testing.assert_allclose(whole, jnp.stack(steps), rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("layers", [1, 2])
+def test_fused_lstm_equals_the_scanned_cell_in_outputs_and_gradients(layers):
+    """The hand-written backward pass (pi_jax.lstm) against JAX's autodiff of nn.OptimizedLSTMCell."""
+    from pi_jax.networks import BranchPolicy
+
+    fused = BranchPolicy(POLICY_BRANCHES["pi"], 3, lstm_hidden_size=8, lstm_layers=layers, lstm_head_size=8)
+    scanned = fused.clone(fused_lstm=False)
+    obs = jax.random.normal(jax.random.PRNGKey(0), (12, 3, 5))
+    starts = jax.random.uniform(jax.random.PRNGKey(1), (12, 3)) < 0.2
+    assert starts.any() and not starts.all()
+    carry = jax.tree.map(lambda z: jax.random.normal(jax.random.PRNGKey(2), z.shape), fused.initial_carry((3,)))
+    params = fused.init(jax.random.PRNGKey(3), carry, obs, starts)
+    reference_params = scanned.init(jax.random.PRNGKey(3), carry, obs, starts)
+    for a, b in zip(jax.tree.leaves(params), jax.tree.leaves(reference_params)):  # same names, same init
+        np.testing.assert_array_equal(a, b)
+
+    def loss(params, carry, module):
+        new_carry, mean = module.apply(params, carry, obs, starts)
+        return (mean**2).sum() + sum((part**3).sum() for part in jax.tree.leaves(new_carry))
+
+    value, grads = jax.value_and_grad(loss, argnums=(0, 1))(params, carry, fused)
+    expected_value, expected_grads = jax.value_and_grad(loss, argnums=(0, 1))(params, carry, scanned)
+    np.testing.assert_allclose(value, expected_value, rtol=1e-6)
+    assert float(jnp.abs(jax.tree.leaves(expected_grads[0])[0]).max()) > 1e-3
+    for a, b in zip(jax.tree.leaves(grads), jax.tree.leaves(expected_grads)):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)

@@ -1,0 +1,140 @@
+"""One LSTM layer over a whole sequence, with a hand-written backward pass.
+
+The learner re-runs the LSTM over 64-step sequences hundreds of times per PPO
+update, one sequence per minibatch, so its cost is that of many small
+matrix-vector products in a loop. Autodiff of a scanned `nn.OptimizedLSTMCell`
+accumulates the weight gradients inside the backward loop: a rank-B update of
+every kernel at every step. Here the backward loop carries only (dc, dh) and
+emits the pre-activation gradients; the weight gradients are then one matrix
+product over all steps, and the input projection is one product before the
+forward loop. The arithmetic is the cell's own (gate order i, f, g, o):
+
+    z  = x W_x + h W_h + b          i, f, o = sigmoid(z_i, z_f, z_o), g = tanh(z_g)
+    c' = f c + i g                  h' = o tanh(c')
+
+and the weights are those of an `nn.OptimizedLSTMCell` (`cell_weights`), so a
+module using this keeps the cell's parameter names and checkpoints.
+`tests/test_networks.py` checks outputs and gradients against the scanned cell.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+GATES = "ifgo"
+"""Gate order of `nn.OptimizedLSTMCell`'s concatenated kernels."""
+
+
+class LSTMWeights(NamedTuple):
+    input_kernel: jax.Array
+    """W_x [input_size, 4 * hidden]."""
+    hidden_kernel: jax.Array
+    """W_h [hidden, 4 * hidden]."""
+    bias: jax.Array
+    """b [4 * hidden]."""
+
+
+def cell_weights(cell_params: dict) -> LSTMWeights:
+    """The concatenated weights of an `nn.OptimizedLSTMCell`'s params (`ii`..`io`, `hi`..`ho`)."""
+    return LSTMWeights(
+        input_kernel=jnp.concatenate([cell_params[f"i{g}"]["kernel"] for g in GATES], -1),
+        hidden_kernel=jnp.concatenate([cell_params[f"h{g}"]["kernel"] for g in GATES], -1),
+        bias=jnp.concatenate([cell_params[f"h{g}"]["bias"] for g in GATES], -1),
+    )
+
+
+def _reset(x: jax.Array, start: jax.Array) -> jax.Array:
+    """x [B, H] with the rows where `start` [B] is True set to zero."""
+    return jnp.where(start[:, None], jnp.zeros_like(x), x)
+
+
+def _forward(weights: LSTMWeights, carry, xs: jax.Array, starts: jax.Array):
+    """Returns ((c, h) after the last step, hs [T, B, H]) and what the backward pass needs."""
+    input_part = xs @ weights.input_kernel + weights.bias  # [T, B, 4H], one product for all steps
+
+    def step(carry, inputs):
+        z_input, start = inputs
+        c, h = (_reset(x, start) for x in carry)
+        z = z_input + h @ weights.hidden_kernel
+        z_i, z_f, z_g, z_o = jnp.split(z, 4, axis=-1)
+        i, f, g, o = jax.nn.sigmoid(z_i), jax.nn.sigmoid(z_f), jnp.tanh(z_g), jax.nn.sigmoid(z_o)
+        new_c = f * c + i * g
+        tanh_c = jnp.tanh(new_c)
+        new_h = o * tanh_c
+        return (new_c, new_h), (new_h, (c, h, i, f, g, o, tanh_c))
+
+    (c, h), (hs, saved) = jax.lax.scan(step, carry, (input_part, starts))
+    return ((c, h), hs), saved
+
+
+@jax.custom_vjp
+def lstm_sequence(weights: LSTMWeights, carry, xs: jax.Array, starts: jax.Array):
+    """An LSTM layer over a sequence, its carry zeroed wherever an episode starts.
+
+    weights: `LSTMWeights` of an `nn.OptimizedLSTMCell`
+    carry:   (c, h), each [B, H], the state before the first step
+    xs:      [T, B, input_size]
+    starts:  [T, B] bool, True where xs[t] is the first observation of an episode
+    Returns ((c, h) after the last step, hs [T, B, H]).
+    """
+    return _forward(weights, carry, xs, starts)[0]
+
+
+def _lstm_sequence_fwd(weights, carry, xs, starts):
+    outputs, saved = _forward(weights, carry, xs, starts)
+    return outputs, (weights, xs, starts, saved)
+
+
+def _lstm_sequence_bwd(residuals, cotangents):
+    weights, xs, starts, saved = residuals
+    (dc_last, dh_last), dhs = cotangents
+    hidden_kernel_t = weights.hidden_kernel.T
+
+    def step(carry, inputs):
+        dc, dh = carry
+        dh_out, start, (c_prev, _, i, f, g, o, tanh_c) = inputs
+        dh = dh + dh_out
+        dc = dc + dh * o * (1.0 - tanh_c * tanh_c)
+        dz = jnp.concatenate(
+            [dc * g * i * (1.0 - i), dc * c_prev * f * (1.0 - f), dc * i * (1.0 - g * g),
+             dh * tanh_c * o * (1.0 - o)],
+            axis=-1,
+        )
+        dc_prev, dh_prev = dc * f, dz @ hidden_kernel_t
+        return (_reset(dc_prev, start), _reset(dh_prev, start)), dz
+
+    (dc_first, dh_first), dzs = jax.lax.scan(
+        step, (dc_last, dh_last), (dhs, starts, saved), reverse=True
+    )
+    h_prev = saved[1]  # [T, B, H], the hidden state each step saw (after resets)
+    weight_grads = LSTMWeights(
+        input_kernel=jnp.einsum("tbx,tbz->xz", xs, dzs),
+        hidden_kernel=jnp.einsum("tbh,tbz->hz", h_prev, dzs),
+        bias=dzs.sum(axis=(0, 1)),
+    )
+    dxs = dzs @ weights.input_kernel.T
+    return weight_grads, (dc_first, dh_first), dxs, None
+
+
+lstm_sequence.defvjp(_lstm_sequence_fwd, _lstm_sequence_bwd)
+
+
+def fused_lstm(cell_params: dict, carry, xs: jax.Array, starts: jax.Array):
+    """`lstm_sequence` with an `nn.OptimizedLSTMCell`'s params; shapes as there."""
+    return lstm_sequence(cell_weights(cell_params), carry, xs, starts)
+
+
+def scanned_cell_lstm(cell_params: dict, carry, xs: jax.Array, starts: jax.Array):
+    """The reference: `nn.OptimizedLSTMCell` itself in a `lax.scan`, differentiated by JAX."""
+    cell = nn.OptimizedLSTMCell(cell_params["hi"]["kernel"].shape[-1])
+
+    def step(carry, inputs):
+        x, start = inputs
+        carry = tuple(_reset(part, start) for part in carry)
+        return cell.apply({"params": cell_params}, carry, x)
+
+    return jax.lax.scan(step, carry, (xs, starts))
