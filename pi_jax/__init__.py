@@ -8,14 +8,26 @@ and vmapped over S.
 
 import os as _os
 
+
+def _add_xla_flag(name: str, value: str) -> None:
+    """Appends --name=value to XLA_FLAGS unless the user's XLA_FLAGS already set `name`."""
+    flags = _os.environ.get("XLA_FLAGS", "")
+    if name not in flags:
+        _os.environ["XLA_FLAGS"] = f"{flags} --{name}={value}".strip()
+
+
+# XLA reads these flags when its CPU backend starts, so they are set at import,
+# before the first computation. A value the user put in XLA_FLAGS is kept.
+#
 # XLA's CPU runtime can wedge (all worker threads idle, the program never
 # finishes) on some vmapped graphs, e.g. initialising 5 seeds of the `pi` policy
 # with jax 0.10.2. Its concurrency-optimised scheduler is what exposes it here;
-# turning it off avoids the hang. XLA reads the flags when the CPU backend
-# starts, so this must run before the first computation.
-_XLA_WORKAROUND = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
-if "xla_cpu_enable_concurrency_optimized_scheduler" not in _os.environ.get("XLA_FLAGS", ""):
-    _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + " " + _XLA_WORKAROUND).strip()
+# turning it off avoids the hang.
+_add_xla_flag("xla_cpu_enable_concurrency_optimized_scheduler", "false")
+# One CPU device per core, so that the seeds train on all cores (pi_jax.devices).
+# XLA_FLAGS=--xla_force_host_platform_device_count=1 keeps everything on one core.
+_CORES = len(_os.sched_getaffinity(0)) if hasattr(_os, "sched_getaffinity") else (_os.cpu_count() or 1)
+_add_xla_flag("xla_force_host_platform_device_count", str(_CORES))
 
 __version__ = "0.1.0"
 

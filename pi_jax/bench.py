@@ -69,7 +69,7 @@ def trainer_throughput(config, updates: int) -> dict:
 
     config = resolve(config.replace(updates_per_chunk=updates))
     program = build_program(config)
-    state = program.init(seed_keys(config.seeds))
+    state = program.place(program.init(seed_keys(config.seeds)))
     start = time.perf_counter()
     chunk = program.chunk.lower(state, jnp.int32(updates)).compile()
     compile_seconds = time.perf_counter() - start

@@ -76,7 +76,8 @@ def _unflat(flat: dict[str, Any], abstract_tree):
 
 def save(mngr: ocp.CheckpointManager, state, config: Config, obs_size: int, action_size: int) -> int:
     """Saves `state` (all seeds) under its update count; returns that step. Blocks until written."""
-    step = int(jax.device_get(state.update_count)[0])
+    host_state = jax.device_get(state)  # numpy: a checkpoint never depends on the devices it came from
+    step = int(host_state.update_count[0])
     meta = {
         "update": step,
         "env_steps_per_seed": step * config.steps_per_update,
@@ -87,8 +88,8 @@ def save(mngr: ocp.CheckpointManager, state, config: Config, obs_size: int, acti
     mngr.save(
         step,
         args=ocp.args.Composite(
-            train_state=ocp.args.StandardSave(_flat(state)),
-            policy=ocp.args.StandardSave(_flat(policy_tree(state))),
+            train_state=ocp.args.StandardSave(_flat(host_state)),
+            policy=ocp.args.StandardSave(_flat(policy_tree(host_state))),
             meta=ocp.args.JsonSave(meta),
         ),
         force=True,

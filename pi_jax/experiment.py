@@ -22,6 +22,7 @@ import numpy as np
 
 from pi_jax import checkpoints
 from pi_jax.config import Config
+from pi_jax.devices import replicated, seed_devices, split_seeds
 from pi_jax.envs import Env, resolve_backend
 from pi_jax.networks import param_count
 from pi_jax.ppo.trainer import RECENT_EPISODES, PPOTrainer, TrainState
@@ -40,6 +41,12 @@ class Program:
     trainer: PPOTrainer
     init: Any
     chunk: Any
+    devices: list
+    """The devices the seeds are split over (`pi_jax.devices`)."""
+
+    def place(self, state: TrainState) -> TrainState:
+        """`state` where `chunk` (compiled ahead of time, so strict about it) wants it."""
+        return jax.device_put(state, replicated(self.devices))
 
     def abstract_state(self, num_seeds: int):
         """Shapes and dtypes of the [S]-seed TrainState, without computing it."""
@@ -50,8 +57,9 @@ def build_program(config: Config) -> Program:
     env = Env.from_config(config)
     trainer = PPOTrainer(config, env)
     init = jax.jit(jax.vmap(trainer.init))
-    chunk = jax.jit(trainer.run_chunk, donate_argnums=0)
-    return Program(trainer, init, chunk)
+    devices = seed_devices(config.seeds)
+    chunk = split_seeds(trainer.run_chunk, config.seeds, devices)
+    return Program(trainer, init, chunk, devices)
 
 
 def resolve(config: Config) -> Config:
@@ -197,12 +205,14 @@ def train(
         done_updates = 0
         state = program.init(seed_keys(config.seeds))
         curves = LearningCurves(config.seeds)
+    state = program.place(state)
     writer = RunWriter(run_dir, config, tensorboard=tensorboard,
                        resume_after_update=done_updates if resume else None)
     log(
         f"pi_jax: {config.env} ({config.backend}) / {config.policy}, {config.seeds} seed(s), "
         f"{config.num_updates} updates of {config.num_envs} envs x {config.rollout_length} steps "
-        f"per seed -> {run_dir}" + (f" (resuming after update {done_updates})" if resume else "")
+        f"per seed, on {len(program.devices)} {program.devices[0].platform.upper()} device(s) "
+        f"-> {run_dir}" + (f" (resuming after update {done_updates})" if resume else "")
     )
     try:
         log("compiling the training program (MJX on a CPU takes a minute)...")

@@ -1,0 +1,63 @@
+"""Seeds over devices: every core of a CPU (or every GPU) trains its share of the seeds.
+
+XLA runs this kind of work (small, sequential loops) on one core per device,
+so a 2-core machine would leave a core idle. `import pi_jax` asks XLA for one
+CPU device per core (`--xla_force_host_platform_device_count`, unless XLA_FLAGS
+already sets it), and `split_seeds` splits the seeds over the devices, so all
+cores are busy in ONE compiled, SPMD-partitioned program. Seeds never
+interact, so each computes what it would alone (`tests/test_trainer.py`
+compares); when the seeds do not divide evenly, the last seed is duplicated to
+fill the last device and the copy is thrown away.
+
+The arrays a split program takes and returns are replicated on all its devices,
+so the driver, checkpoints and evaluation never see the split.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+SEED_AXIS = "seeds"
+
+
+def seed_devices(num_seeds: int) -> list:
+    """The devices `num_seeds` seeds train on: all local devices, but no more than seeds."""
+    return jax.local_devices()[: max(1, num_seeds)]
+
+
+def replicated(devices: list) -> NamedSharding:
+    """The sharding of what `split_seeds` programs take and return: a full copy on each device."""
+    return NamedSharding(Mesh(np.asarray(devices), (SEED_AXIS,)), PartitionSpec())
+
+
+def split_seeds(fn: Callable, num_seeds: int, devices: list, donate: bool = True) -> Callable:
+    """jit of `fn(states [S], *args) -> outputs [S, ...]` with the S seeds split over `devices`.
+
+    Every leaf of `states` and of the outputs has the seed axis first; `args`
+    are the same for all seeds. Each device runs `fn` on ceil(S / D) seeds;
+    inputs and outputs are replicated on all devices.
+    """
+    mesh = Mesh(np.asarray(devices), (SEED_AXIS,))
+    per_device = -(-num_seeds // len(devices))
+    padding = per_device * len(devices) - num_seeds
+
+    def pad(x):
+        return jnp.concatenate([x, jnp.repeat(x[-1:], padding, axis=0)]) if padding else x
+
+    sharded = jax.shard_map(
+        lambda states, args: fn(states, *args), mesh=mesh, in_specs=(PartitionSpec(SEED_AXIS), PartitionSpec()),
+        out_specs=PartitionSpec(SEED_AXIS),
+        check_vma=False,  # MJX's solver has loops whose carry types vary across devices
+    )
+
+    def run(states, *args):
+        outputs = sharded(jax.tree.map(pad, states), args)
+        return jax.tree.map(lambda x: x[:num_seeds], outputs)
+
+    sharding = replicated(devices)
+    return jax.jit(run, in_shardings=sharding, out_shardings=sharding, donate_argnums=0 if donate else ())
