@@ -4,7 +4,8 @@ Measures, in one run on one machine:
   1. physics-only throughput of the trainer's own environment layer (`pi_jax.envs.Env`, with
      the config's solver setting), random actions in [-1, 1], inside one compiled `lax.scan`:
      all seeds x envs in one vmapped batch, and the same total envs split into groups that run
-     one after another (`lax.map`), to find the best layout for MJX on this machine;
+     one after another (`lax.map`), on one device and split over the devices the trainer uses
+     (one CPU device per core, `pi_jax.devices`), to find the best layout on this machine;
   2. the trainer's throughput (env steps per second, all seeds, compile excluded), and the
      seconds of one update's acting and learning phases timed apart;
   3. the trainer's compile time;
@@ -34,13 +35,19 @@ def time_third_call(fn, state, *args) -> tuple[float, object]:
     return time.perf_counter() - start, state
 
 
-def physics_throughput(env, total_envs: int, group_size: int, steps: int) -> float:
-    """Env steps per second of `total_envs` envs, stepped in groups of `group_size` (sequential)."""
+def physics_throughput(env, groups: int, group_size: int, steps: int, num_devices: int = 1) -> float:
+    """Env steps per second of `groups` x `group_size` envs, random actions.
+
+    The groups are split over `num_devices` devices as the trainer splits seeds
+    (`pi_jax.devices.split_seeds`, padding included); on each device its groups
+    run one after another (`lax.map`), each group one vmapped batch.
+    """
     import jax
     import jax.numpy as jnp
 
-    groups = total_envs // group_size
-    keys = jax.random.split(jax.random.PRNGKey(0), total_envs).reshape(groups, group_size, -1)
+    from pi_jax.devices import split_seeds
+
+    keys = jax.random.split(jax.random.PRNGKey(0), groups * group_size).reshape(groups, group_size, -1)
     state = jax.jit(jax.vmap(jax.vmap(env.reset)))(keys)
 
     def rollout(group_state, key):
@@ -51,15 +58,13 @@ def physics_throughput(env, total_envs: int, group_size: int, steps: int) -> flo
 
         return jax.lax.scan(step, group_state, jax.random.split(key, steps))[0]
 
-    @jax.jit
-    def run(state, key):
-        group_keys = jax.random.split(key, groups)
-        if groups == 1:
-            return jax.vmap(rollout)(state, group_keys)
-        return jax.lax.map(lambda xs: rollout(*xs), (state, group_keys))
+    def device_groups(group_states, key):
+        group_keys = jax.random.split(key, jax.tree.leaves(group_states)[0].shape[0])
+        return jax.lax.map(lambda xs: rollout(*xs), (group_states, group_keys))
 
+    run = split_seeds(device_groups, groups, jax.local_devices()[:num_devices])
     seconds, _ = time_third_call(run, state, jnp.asarray(jax.random.PRNGKey(1)))
-    return total_envs * steps / seconds
+    return groups * group_size * steps / seconds
 
 
 def trainer_throughput(config, updates: int) -> dict:
@@ -75,21 +80,28 @@ def trainer_throughput(config, updates: int) -> dict:
     compile_seconds = time.perf_counter() - start
     seconds, state = time_third_call(lambda s, n: chunk(s, n)[0], state, jnp.int32(updates))
     steps = updates * config.steps_per_update * config.seeds
-    acting, learning = update_phases(program.trainer, state)
+    acting, learning = update_phases(program, state)
     return {"env_steps_per_second": steps / seconds, "compile_seconds": compile_seconds,
             "seconds_per_update": seconds / updates,
             "acting_seconds_per_update": acting, "learning_seconds_per_update": learning}
 
 
-def update_phases(trainer, state) -> tuple[float, float]:
-    """Seconds of one update's two phases, all seeds: acting (`collect_seeds`) and learning."""
-    import jax
+def update_phases(program, state) -> tuple[float, float]:
+    """Seconds of one update's two phases, all seeds, split over devices as the trainer does:
+    acting (`collect_seeds`) and learning (`learn_seeds`)."""
+    from pi_jax.devices import split_seeds
 
-    collect = jax.jit(trainer.collect_seeds)
-    learn = jax.jit(trainer.learn_seeds)
+    trainer, seeds = program.trainer, program.trainer.config.seeds
+    collect = split_seeds(trainer.collect_seeds, seeds, program.devices, donate=False)
+    learn = split_seeds(lambda inputs: trainer.learn_seeds(*inputs), seeds, program.devices, donate=False)
     acting, (state, data, keys, _) = time_third_call(lambda s: collect(s[0]), (state,))
-    learning, _ = time_third_call(lambda s: (learn(*s)[0], data, keys), (state, data, keys))
+    learning, _ = time_third_call(lambda s: (learn(s)[0], data, keys), (state, data, keys))
     return acting, learning
+
+
+def layout_name(groups: int, group_size: int, devices: int) -> str:
+    """E.g. "5x32" (5 groups of 32 envs, one after another) or "6x32 on 2 devices"."""
+    return f"{groups}x{group_size}" + (f" on {devices} devices" if devices > 1 else "")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -121,32 +133,45 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as error:
         parser.exit(2, f"{parser.prog}: error: {error}\n")
 
+    from pi_jax.devices import seed_devices
     from pi_jax.envs import Env
     from pi_jax.experiment import peak_memory_mb
 
     env = Env.from_config(config)
     total = config.seeds * config.num_envs
-    sizes = [int(g) for g in args.groups.split(",") if g] or [g for g in (16, 32, 64, 128) if total % g == 0 and g < total]
+    devices = len(seed_devices(config.seeds))
+    sizes = [int(g) for g in args.groups.split(",") if g] or [g for g in (16, 32, 64, 128) if total % g == 0]
+    candidates = {  # name -> (groups, group size, devices); every layout steps the same `total` envs
+        layout_name(total // g, g, d): (total // g, g, d)
+        for d in sorted({1, devices}) for g in [total, *sizes] if (total // g) % d == 0
+    }
+    trainer_layout = (
+        layout_name(1, total, 1) if config.rollout_batching == "vmap" and devices == 1
+        else layout_name(config.seeds, config.num_envs, devices) if config.rollout_batching == "map"
+        else None  # vmapped seeds on several devices: no physics-only counterpart here
+    )
+    if trainer_layout is not None:
+        candidates.setdefault(
+            trainer_layout,
+            (1, total, 1) if config.rollout_batching == "vmap" else (config.seeds, config.num_envs, devices),
+        )
     layouts = {}
-    for group in [total, *sizes]:
-        name = f"{total // group}x{group}"
-        layouts[name] = physics_throughput(env, total, group, args.physics_steps)
-        print(f"physics only, {total} envs as {total // group} group(s) of {group}: "
-              f"{layouts[name]:,.0f} env steps/s", flush=True)
+    for name, (groups, group, num_devices) in candidates.items():
+        layouts[name] = physics_throughput(env, groups, group, args.physics_steps, num_devices)
+        print(f"physics only, {total} envs as {name}: {layouts[name]:,.0f} env steps/s", flush=True)
     trainer = trainer_throughput(config, args.updates)
     best_layout = max(layouts, key=layouts.get)
-    trainer_layout = f"1x{total}" if config.rollout_batching == "vmap" else f"{config.seeds}x{config.num_envs}"
     result = {
         "env": config.env, "policy": config.policy, "seeds": config.seeds, "envs_per_seed": config.num_envs,
         "backend": env.backend, "ls_iterations": int(env.brax_env.sys.opt.ls_iterations),
         "physics_env_steps_per_second": layouts,
-        "rollout_batching": config.rollout_batching,
+        "rollout_batching": config.rollout_batching, "devices": devices,
         "trainer_layout": trainer_layout,
         "best_physics_layout": best_layout,
         "trainer": trainer,
         "trainer_vs_best_physics": trainer["env_steps_per_second"] / layouts[best_layout],
         "trainer_vs_physics_at_trainer_layout": trainer["env_steps_per_second"]
-        / layouts.get(trainer_layout, float("nan")),
+        / layouts.get(trainer_layout, float("nan")) if trainer_layout else None,
         "peak_memory_mb": peak_memory_mb(),
     }
     print(f"trainer: one update of all seeds takes {trainer['seconds_per_update']:.2f} s; acting alone "

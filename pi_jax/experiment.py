@@ -6,6 +6,7 @@ chunks of `config.updates_per_chunk` updates, never per environment step.
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
 import dataclasses
 import math
@@ -47,6 +48,24 @@ class Program:
     def place(self, state: TrainState) -> TrainState:
         """`state` where `chunk` (compiled ahead of time, so strict about it) wants it."""
         return jax.device_put(state, replicated(self.devices))
+
+    def compile(self, state: TrainState | None = None):
+        """Compiles `chunk` ahead of time and returns (compiled chunk, `state` placed for it).
+
+        For a new run (`state` None) `init` is compiled at the same time on a second
+        thread (XLA compiles without holding the GIL), then run. Tracing stays on
+        this thread.
+        """
+        config = self.trainer.config
+        keys = seed_keys(config.seeds)
+        with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool:
+            init = None if state is not None else pool.submit(self.init.lower(keys).compile)
+            chunk = self.chunk.lower(
+                self.abstract_state(config.seeds), jnp.int32(config.updates_per_chunk)
+            ).compile()
+            if init is not None:
+                state = init.result()(keys)
+        return chunk, self.place(state)
 
     def abstract_state(self, num_seeds: int):
         """Shapes and dtypes of the [S]-seed TrainState, without computing it."""
@@ -202,10 +221,8 @@ def train(
         state = checkpoints.restore_train_state(mngr, done_updates, program.abstract_state(config.seeds))
         curves = LearningCurves.from_metrics_file(run_dir, config.seeds)
     else:
-        done_updates = 0
-        state = program.init(seed_keys(config.seeds))
+        done_updates, state = 0, None  # initialised while the chunk compiles
         curves = LearningCurves(config.seeds)
-    state = program.place(state)
     writer = RunWriter(run_dir, config, tensorboard=tensorboard,
                        resume_after_update=done_updates if resume else None)
     log(
@@ -216,7 +233,7 @@ def train(
     )
     try:
         log("compiling the training program (MJX on a CPU takes a minute)...")
-        chunk = program.chunk.lower(state, jnp.int32(config.updates_per_chunk)).compile()
+        chunk, state = program.compile(state)
         compile_seconds = time.perf_counter() - compile_start
 
         def save(state) -> int:

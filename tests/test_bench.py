@@ -7,12 +7,13 @@ from pi_jax.bench import main
 
 def test_bench_runs_on_a_tiny_size_and_writes_json(tmp_path, capsys):
     out = tmp_path / "bench.json"
-    argv = ["--config", "tiny", "--env", "inverted_pendulum", "--seeds", "1", "--updates", "1",
-            "--physics-steps", "4", "--groups", "2", "--set", "max_ls_iterations=4", "--out", str(out)]
+    argv = ["--config", "tiny", "--env", "inverted_pendulum", "--seeds", "2", "--updates", "1",
+            "--physics-steps", "4", "--groups", "4", "--set", "max_ls_iterations=4", "--out", str(out)]
     assert main(argv) == 0
     result = json.loads(out.read_text())
-    assert set(result["physics_env_steps_per_second"]) == {"1x4", "2x2"}
-    assert result["trainer_layout"] == "1x4"
+    split = " on 2 devices" if result["devices"] == 2 else ""
+    assert set(result["physics_env_steps_per_second"]) == {"1x8", "2x4", f"2x4{split}"}
+    assert result["trainer_layout"] == f"2x4{split}"
     assert result["trainer"]["env_steps_per_second"] > 0 and result["trainer"]["compile_seconds"] > 0
     assert result["ls_iterations"] == 4  # the --set override reached the physics
     assert result["trainer"]["acting_seconds_per_update"] > 0
