@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--env", default="hopper")
     parser.add_argument("--policy", default="pi")
     parser.add_argument("--seeds", type=int, default=5)
-    parser.add_argument("--updates", type=int, default=2, help="updates per timed trainer call")
+    parser.add_argument("--updates", type=int, default=8, help="updates per timed trainer call")
     parser.add_argument("--envs-per-seed", type=int, help="override num_envs (e.g. larger on a GPU)")
     parser.add_argument("--config", default="paper", help="base config (file or preset)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
