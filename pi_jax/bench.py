@@ -145,16 +145,14 @@ def main(argv: list[str] | None = None) -> int:
         layout_name(total // g, g, d): (total // g, g, d)
         for d in sorted({1, devices}) for g in [total, *sizes] if (total // g) % d == 0
     }
-    trainer_layout = (
-        layout_name(1, total, 1) if config.rollout_batching == "vmap" and devices == 1
-        else layout_name(config.seeds, config.num_envs, devices) if config.rollout_batching == "map"
+    trainer_spec = (  # (groups, group size, devices) of the trainer's own acting
+        (1, total, 1) if config.rollout_batching == "vmap" and devices == 1
+        else (config.seeds, config.num_envs, devices) if config.rollout_batching == "map"
         else None  # vmapped seeds on several devices: no physics-only counterpart here
     )
-    if trainer_layout is not None:
-        candidates.setdefault(
-            trainer_layout,
-            (1, total, 1) if config.rollout_batching == "vmap" else (config.seeds, config.num_envs, devices),
-        )
+    trainer_layout = layout_name(*trainer_spec) if trainer_spec else None
+    if trainer_spec:
+        candidates.setdefault(trainer_layout, trainer_spec)
     layouts = {}
     for name, (groups, group, num_devices) in candidates.items():
         layouts[name] = physics_throughput(env, groups, group, args.physics_steps, num_devices)

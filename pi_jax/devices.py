@@ -30,9 +30,13 @@ def seed_devices(num_seeds: int) -> list:
     return jax.local_devices()[: max(1, num_seeds)]
 
 
+def _seed_mesh(devices: list) -> Mesh:
+    return Mesh(np.asarray(devices), (SEED_AXIS,))
+
+
 def replicated(devices: list) -> NamedSharding:
     """The sharding of what `split_seeds` programs take and return: a full copy on each device."""
-    return NamedSharding(Mesh(np.asarray(devices), (SEED_AXIS,)), PartitionSpec())
+    return NamedSharding(_seed_mesh(devices), PartitionSpec())
 
 
 def split_seeds(fn: Callable, num_seeds: int, devices: list, donate: bool = True) -> Callable:
@@ -42,7 +46,7 @@ def split_seeds(fn: Callable, num_seeds: int, devices: list, donate: bool = True
     are the same for all seeds. Each device runs `fn` on ceil(S / D) seeds;
     inputs and outputs are replicated on all devices.
     """
-    mesh = Mesh(np.asarray(devices), (SEED_AXIS,))
+    mesh = _seed_mesh(devices)
     per_device = -(-num_seeds // len(devices))
     padding = per_device * len(devices) - num_seeds
 
@@ -59,5 +63,5 @@ def split_seeds(fn: Callable, num_seeds: int, devices: list, donate: bool = True
         outputs = sharded(jax.tree.map(pad, states), args)
         return jax.tree.map(lambda x: x[:num_seeds], outputs)
 
-    sharding = replicated(devices)
+    sharding = NamedSharding(mesh, PartitionSpec())
     return jax.jit(run, in_shardings=sharding, out_shardings=sharding, donate_argnums=0 if donate else ())
