@@ -19,9 +19,9 @@ environment per update.
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
-
+import functools
 import warnings
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -106,9 +106,16 @@ class Env:
         """This task's MJX model with `opt.ls_iterations` set (see `pi_jax.physics_check`)."""
         return self._env.sys.tree_replace({"opt.ls_iterations": ls_iterations})
 
-    @property
+    @functools.cached_property
     def observation_size(self) -> int:
-        return int(self._env.observation_size)
+        """Length of an observation, read from the shapes of a traced reset.
+
+        brax's own `observation_size` runs a whole reset eagerly, op by op: the
+        first call took 24 s and 1.3 GB on hopper, each later one 1.4 s and 8 MB
+        more (the memory creep of checkpointed runs, which record this size).
+        """
+        reset = jax.eval_shape(self._env.reset, jax.random.PRNGKey(0))
+        return int(reset.obs.shape[-1])
 
     @property
     def action_size(self) -> int:

@@ -14,6 +14,18 @@ def test_every_task_builds_by_name(task):
     assert env.backend == ("generalized" if task == "swimmer" else "mjx")
 
 
+def test_observation_size_comes_from_a_traced_reset_never_an_eager_one():
+    # brax's own observation_size runs reset eagerly: 1.4 s and 8 MB more at every
+    # checkpoint of a hopper run. The size must come from shapes alone.
+    env = Env("inverted_pendulum")
+    traced = []
+    reset = env.brax_env.reset
+    env.brax_env.reset = lambda key: traced.append(isinstance(key, jax.core.Tracer)) or reset(key)
+    assert env.observation_size == env.observation_size == 4  # cart position, angle, 2 velocities
+    assert traced == [True]
+    assert jax.jit(env.reset)(jax.random.PRNGKey(0)).obs.shape == (4,)
+
+
 def test_line_search_cap_lowers_but_never_raises_the_task_setting():
     assert Env("hopper").brax_env.sys.opt.ls_iterations == 50  # MuJoCo's default, kept by brax
     assert Env("hopper", max_ls_iterations=8).brax_env.sys.opt.ls_iterations == 8
