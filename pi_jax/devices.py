@@ -45,23 +45,27 @@ def split_seeds(fn: Callable, num_seeds: int, devices: list, donate: bool = True
     Every leaf of `states` and of the outputs has the seed axis first; `args`
     are the same for all seeds. Each device runs `fn` on ceil(S / D) seeds;
     inputs and outputs are replicated on all devices.
+
+    Each device takes its rows of the replicated input and all-gathers the
+    outputs inside the `shard_map`. (Padding and slicing outside it made the
+    partitioner emit about 3,000 more fusions for the trainer's ~300 state
+    leaves: 42 s of compile instead of 31 s.)
     """
-    mesh = _seed_mesh(devices)
     per_device = -(-num_seeds // len(devices))
-    padding = per_device * len(devices) - num_seeds
 
-    def pad(x):
-        return jnp.concatenate([x, jnp.repeat(x[-1:], padding, axis=0)]) if padding else x
+    def own_seeds(states, args):
+        first = jax.lax.axis_index(SEED_AXIS) * per_device
+        rows = jnp.minimum(first + jnp.arange(per_device), num_seeds - 1)  # padding repeats the last seed
+        outputs = fn(jax.tree.map(lambda x: jnp.take(x, rows, axis=0), states), *args)
+        return jax.tree.map(lambda x: jax.lax.all_gather(x, SEED_AXIS, tiled=True)[:num_seeds], outputs)
 
-    sharded = jax.shard_map(
-        lambda states, args: fn(states, *args), mesh=mesh, in_specs=(PartitionSpec(SEED_AXIS), PartitionSpec()),
-        out_specs=PartitionSpec(SEED_AXIS),
+    mesh = _seed_mesh(devices)
+    run = jax.shard_map(
+        own_seeds, mesh=mesh, in_specs=PartitionSpec(), out_specs=PartitionSpec(),
         check_vma=False,  # MJX's solver has loops whose carry types vary across devices
     )
-
-    def run(states, *args):
-        outputs = sharded(jax.tree.map(pad, states), args)
-        return jax.tree.map(lambda x: x[:num_seeds], outputs)
-
     sharding = NamedSharding(mesh, PartitionSpec())
-    return jax.jit(run, in_shardings=sharding, out_shardings=sharding, donate_argnums=0 if donate else ())
+    return jax.jit(
+        lambda states, *args: run(states, args),
+        in_shardings=sharding, out_shardings=sharding, donate_argnums=0 if donate else (),
+    )
