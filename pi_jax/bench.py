@@ -10,8 +10,9 @@ Measures, in one run on one machine:
      seconds of one update's acting and learning phases timed apart;
   3. the trainer's compile time;
   4. peak resident memory.
-Every timing is of the third call of a compiled function (MJX >= 3.3.3 may compile a function
-a second time when fed its own output). It prints each figure and writes them as JSON.
+Every timing is the fastest of three calls of a compiled function after two untimed ones (MJX
+>= 3.3.3 may compile a function a second time when fed its own output); this machine is shared
+and single calls vary by up to 30%. It prints each figure and writes them as JSON.
 On a GPU, give a larger batch with `--envs-per-seed N` and `--set rollout_batching=vmap`.
 This is a benchmark, not a test: nothing asserts a speed.
 """
@@ -24,15 +25,20 @@ import sys
 import time
 
 
-def time_third_call(fn, state, *args) -> tuple[float, object]:
-    """Seconds of the third call of fn(state, *args) -> state, feeding each output back in."""
+def best_time(fn, state, *args, repeats: int = 3) -> tuple[float, object]:
+    """Seconds of the fastest of `repeats` calls of fn(state, *args) -> state, after two
+    untimed calls; each output is fed back in (MJX >= 3.3.3 may compile a function a second
+    time when fed its own output, so the second call is never timed)."""
     import jax
 
     for _ in range(2):
         state = jax.block_until_ready(fn(state, *args))
-    start = time.perf_counter()
-    state = jax.block_until_ready(fn(state, *args))
-    return time.perf_counter() - start, state
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        state = jax.block_until_ready(fn(state, *args))
+        best = min(best, time.perf_counter() - start)
+    return best, state
 
 
 def physics_throughput(env, groups: int, group_size: int, steps: int, num_devices: int = 1) -> float:
@@ -63,7 +69,7 @@ def physics_throughput(env, groups: int, group_size: int, steps: int, num_device
         return jax.lax.map(lambda xs: rollout(*xs), (group_states, group_keys))
 
     run = split_seeds(device_groups, groups, jax.local_devices()[:num_devices])
-    seconds, _ = time_third_call(run, state, jnp.asarray(jax.random.PRNGKey(1)))
+    seconds, _ = best_time(run, state, jnp.asarray(jax.random.PRNGKey(1)))
     return groups * group_size * steps / seconds
 
 
@@ -78,7 +84,7 @@ def trainer_throughput(config, updates: int) -> dict:
     start = time.perf_counter()
     chunk = program.chunk.lower(state, jnp.int32(updates)).compile()
     compile_seconds = time.perf_counter() - start
-    seconds, state = time_third_call(lambda s, n: chunk(s, n)[0], state, jnp.int32(updates))
+    seconds, state = best_time(lambda s, n: chunk(s, n)[0], state, jnp.int32(updates))
     steps = updates * config.steps_per_update * config.seeds
     acting, learning = update_phases(program, state)
     return {"env_steps_per_second": steps / seconds, "compile_seconds": compile_seconds,
@@ -94,8 +100,8 @@ def update_phases(program, state) -> tuple[float, float]:
     trainer, seeds = program.trainer, program.trainer.config.seeds
     collect = split_seeds(trainer.collect_seeds, seeds, program.devices, donate=False)
     learn = split_seeds(lambda inputs: trainer.learn_seeds(*inputs), seeds, program.devices, donate=False)
-    acting, (state, data, keys, _) = time_third_call(lambda s: collect(s[0]), (state,))
-    learning, _ = time_third_call(lambda s: (learn(s)[0], data, keys), (state, data, keys))
+    acting, (state, data, keys, _) = best_time(lambda s: collect(s[0]), (state,))
+    learning, _ = best_time(lambda s: (learn(s)[0], data, keys), (state, data, keys))
     return acting, learning
 
 
