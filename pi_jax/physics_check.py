@@ -127,7 +127,8 @@ def compare(task: str, ls_iterations: list[int], steps: int = 200, seed: int = 0
     mj_model = c_model_like(brax_env.sys)
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1.0, 1.0, (steps, env.action_size))
-    start = jax.device_get(brax_env.reset(jax.random.PRNGKey(seed)).pipeline_state)
+    # Jitted: brax's reset run eagerly, op by op, took 30 s on hopper (5.8 s jitted, same state).
+    start = jax.device_get(jax.jit(brax_env.reset)(jax.random.PRNGKey(seed)).pipeline_state)
     qpos, qvel = c_mujoco_rollout(mj_model, np.asarray(start.qpos, np.float64),
                                   np.asarray(start.qvel, np.float64), actions, n_frames)
     reference_qpos, reference_qvel = c_mujoco_one_steps(mj_model, qpos[:-1], qvel[:-1], actions, n_frames)
