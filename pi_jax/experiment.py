@@ -35,6 +35,18 @@ def seed_keys(num_seeds: int) -> jax.Array:
     return jnp.stack([jax.random.PRNGKey(seed) for seed in range(1, num_seeds + 1)])
 
 
+INIT_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
+"""How the init program is compiled: it runs once per run, so its code is not optimised.
+
+On hopper, 5 seeds, this halves its compile (16 s -> 8 s, while the chunk
+compiles beside it) and its run takes 0.6 s instead of 0.1 s. Unoptimised code
+rounds differently: the initial parameters and physics state differ from an
+optimised build of `trainer.init` by float rounding (up to about 5e-6).
+Every run, test and benchmark starts from this program, so runs stay
+reproducible.
+"""
+
+
 @dataclasses.dataclass
 class Program:
     """The pieces of one config: `init(keys [S, 2])` and `chunk(state, num_updates)`, jitted."""
@@ -75,7 +87,7 @@ class Program:
 def build_program(config: Config) -> Program:
     env = Env.from_config(config)
     trainer = PPOTrainer(config, env)
-    init = jax.jit(jax.vmap(trainer.init))
+    init = jax.jit(jax.vmap(trainer.init), compiler_options=INIT_COMPILER_OPTIONS)
     devices = seed_devices(config.seeds)
     chunk = split_seeds(trainer.run_chunk, config.seeds, devices)
     return Program(trainer, init, chunk, devices)
