@@ -89,6 +89,19 @@ def test_a_partial_chunk_runs_only_its_updates(tiny_config, single_seed_program)
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
+def test_the_unoptimised_init_program_agrees_with_an_optimised_init(single_seed_program):
+    """`Program.init` is compiled at XLA optimisation level 0 (it runs once): same state up to rounding."""
+    keys = seed_keys(2)
+    state = single_seed_program.init(keys)
+    reference = jax.jit(jax.vmap(single_seed_program.trainer.init))(keys)
+    for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(reference)):
+        a, b = np.asarray(a), np.asarray(b)
+        if np.issubdtype(a.dtype, np.floating):
+            np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-5)
+        else:
+            np.testing.assert_array_equal(a, b)
+
+
 def test_pi_learns_inverted_pendulum(tmp_path):
     """A random policy keeps the pole up for about 5 steps; PPO with `pi` must do far better."""
     from pi_jax import config as config_lib
