@@ -35,15 +35,17 @@ def seed_keys(num_seeds: int) -> jax.Array:
     return jnp.stack([jax.random.PRNGKey(seed) for seed in range(1, num_seeds + 1)])
 
 
-INIT_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
-"""How the init program is compiled: it runs once per run, so its code is not optimised.
+INIT_COMPILER_OPTIONS = {"xla_backend_optimization_level": 1}
+"""How the init program is compiled: it runs once per run, so less optimisation is enough.
 
-On hopper, 5 seeds, this halves its compile (16 s -> 8 s, while the chunk
-compiles beside it) and its run takes 0.6 s instead of 0.1 s. Unoptimised code
-rounds differently: the initial parameters and physics state differ from an
-optimised build of `trainer.init` by float rounding (up to about 5e-6).
-Every run, test and benchmark starts from this program, so runs stay
-reproducible.
+On hopper, 5 seeds, its compile falls from 14 s to 9 s. It computes the same
+parameters and positions and velocities bit for bit; only quantities MJX
+derives from those round differently (hopper: brax's body velocities `xd.vel`,
+up to 2e-9), and every step recomputes them without reading them back. A
+1M-step hopper run gives the same metrics to the last bit, and
+`tests/test_trainer.py` checks the state after one chunk. (Level 0 halves the
+compile, but rounds the initial parameters differently, up to 5e-6, which
+starts a different sample of every seed's run.)
 """
 
 

@@ -89,17 +89,24 @@ def test_a_partial_chunk_runs_only_its_updates(tiny_config, single_seed_program)
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
-def test_the_unoptimised_init_program_agrees_with_an_optimised_init(single_seed_program):
-    """`Program.init` is compiled at XLA optimisation level 0 (it runs once): same state up to rounding."""
-    keys = seed_keys(2)
-    state = single_seed_program.init(keys)
-    reference = jax.jit(jax.vmap(single_seed_program.trainer.init))(keys)
+def test_the_init_program_trains_exactly_as_an_optimised_build_of_init(single_seed_program):
+    """`Program.init` is compiled with less optimisation (it runs once), which changes no result.
+
+    The parameters are equal bit for bit. Some physics quantities that MJX derives
+    from the positions and velocities round differently; no step reads them back,
+    so one chunk later the whole state is equal bit for bit.
+    """
+    program, keys = single_seed_program, seed_keys(1)
+    state = program.init(keys)
+    reference = jax.jit(jax.vmap(program.trainer.init))(keys)
+    for a, b in zip(jax.tree.leaves(state.params), jax.tree.leaves(reference.params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(reference)):
-        a, b = np.asarray(a), np.asarray(b)
-        if np.issubdtype(a.dtype, np.floating):
-            np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-5)
-        else:
-            np.testing.assert_array_equal(a, b)
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
+    trained, _ = program.chunk(state, jnp.int32(1))
+    trained_reference, _ = program.chunk(reference, jnp.int32(1))
+    for a, b in zip(jax.tree.leaves(trained), jax.tree.leaves(trained_reference)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
 def test_pi_learns_inverted_pendulum(tmp_path):
