@@ -41,6 +41,12 @@ def test_loss_replays_the_rollout_exactly(tiny_config):
     np.testing.assert_allclose(replayed, traj.log_probs, rtol=1e-5, atol=1e-5)
 
 
+def assert_same_bits(tree, other):
+    """Every leaf of the two pytrees is equal, bit for bit."""
+    for a, b in zip(jax.tree.leaves(tree), jax.tree.leaves(other)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
 @pytest.fixture(scope="module")
 def single_seed_program(tiny_config):
     return build_program(tiny_config.replace(seeds=1))
@@ -70,8 +76,7 @@ def test_vmapped_seed_equals_the_seed_trained_alone(tiny_config, tiny_run, singl
 def test_the_same_seed_twice_is_identical(tiny_config, single_seed_program):
     first = train_alone(single_seed_program, tiny_config, seed=1)
     second = train_alone(single_seed_program, tiny_config, seed=1)
-    for a, b in zip(jax.tree.leaves(first), jax.tree.leaves(second)):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert_same_bits(first, second)
 
 
 def test_a_partial_chunk_runs_only_its_updates(tiny_config, single_seed_program):
@@ -85,8 +90,7 @@ def test_a_partial_chunk_runs_only_its_updates(tiny_config, single_seed_program)
     assert float(metrics["loss"][0, 0]) != 0.0 and float(metrics["loss"][0, 1]) == 0.0
     twice, _ = program.chunk(half, jnp.int32(1))
     assert int(twice.update_count[0]) == 2
-    for a, b in zip(jax.tree.leaves(whole), jax.tree.leaves(twice)):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert_same_bits(whole, twice)
 
 
 def test_the_init_program_trains_exactly_as_an_optimised_build_of_init(single_seed_program):
@@ -99,14 +103,12 @@ def test_the_init_program_trains_exactly_as_an_optimised_build_of_init(single_se
     program, keys = single_seed_program, seed_keys(1)
     state = program.init(keys)
     reference = jax.jit(jax.vmap(program.trainer.init))(keys)
-    for a, b in zip(jax.tree.leaves(state.params), jax.tree.leaves(reference.params)):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert_same_bits(state.params, reference.params)
     for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(reference)):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
     trained, _ = program.chunk(state, jnp.int32(1))
     trained_reference, _ = program.chunk(reference, jnp.int32(1))
-    for a, b in zip(jax.tree.leaves(trained), jax.tree.leaves(trained_reference)):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert_same_bits(trained, trained_reference)
 
 
 def test_pi_learns_inverted_pendulum(tmp_path):
