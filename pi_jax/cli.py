@@ -132,6 +132,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config, run_dir = choose_run(args)
         from pi_jax.experiment import train  # imports jax: only once the input is known good
+        from pi_jax.lstm_kernel import requested
+
+        requested()  # a bad PI_JAX_LSTM_KERNEL is refused here, before anything compiles
 
         _, summary = train(config, run_dir, resume=bool(args.resume), progress=not args.no_progress)
     except ConfigError as error:  # bad input, or a checkpoint that cannot be read

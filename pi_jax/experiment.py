@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pi_jax import checkpoints
+from pi_jax import checkpoints, lstm_kernel
 from pi_jax.config import Config
 from pi_jax.devices import replicated, seed_devices, split_seeds
 from pi_jax.envs import Env, resolve_backend
@@ -239,11 +239,13 @@ def train(
         curves = LearningCurves(config.seeds)
     writer = RunWriter(run_dir, config, tensorboard=tensorboard,
                        resume_after_update=done_updates if resume else None)
+    platform = program.devices[0].platform
+    lstm_loops = lstm_kernel.describe(platform) if program.trainer.policy.is_recurrent else None
     log(
         f"pi_jax: {config.env} ({config.backend}) / {config.policy}, {config.seeds} seed(s), "
         f"{config.num_updates} updates of {config.num_envs} envs x {config.rollout_length} steps "
-        f"per seed, on {len(program.devices)} {program.devices[0].platform.upper()} device(s) "
-        f"-> {run_dir}" + (f" (resuming after update {done_updates})" if resume else "")
+        f"per seed, on {len(program.devices)} {platform.upper()} device(s)"
+        + (f", LSTM loops: {lstm_loops}" if lstm_loops else "") + f" -> {run_dir}" + (f" (resuming after update {done_updates})" if resume else "")
     )
     try:
         log("compiling the training program (MJX on a CPU takes a minute)...")
@@ -302,6 +304,7 @@ def train(
             "env": config.env,
             "policy": config.policy,
             "backend": config.backend,
+            **({"lstm_loops": lstm_loops} if lstm_loops else {}),
             "seeds": list(range(1, config.seeds + 1)),
             "updates": done_updates,
             "env_steps_per_seed": done_updates * config.steps_per_update,

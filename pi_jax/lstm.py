@@ -25,6 +25,8 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from pi_jax import lstm_kernel
+
 GATES = "ifgo"
 """Gate order of `nn.OptimizedLSTMCell`'s concatenated kernels."""
 
@@ -52,14 +54,13 @@ def _reset(x: jax.Array, start: jax.Array) -> jax.Array:
     return jnp.where(start[:, None], jnp.zeros_like(x), x)
 
 
-def _forward(weights: LSTMWeights, carry, xs: jax.Array, starts: jax.Array):
-    """Returns ((c, h) after the last step, hs [T, B, H]) and what the backward pass needs."""
-    input_part = xs @ weights.input_kernel + weights.bias  # [T, B, 4H], one product for all steps
+def _xla_recurrent_forward(z_input: jax.Array, hidden_kernel: jax.Array, carry, starts: jax.Array):
+    """The forward loop as a `lax.scan`; shapes as in `pi_jax.lstm_kernel.recurrent_forward`."""
 
     def step(carry, inputs):
-        z_input, start = inputs
+        z_in, start = inputs
         c, h = (_reset(x, start) for x in carry)
-        z = z_input + h @ weights.hidden_kernel
+        z = z_in + h @ hidden_kernel
         z_i, z_f, z_g, z_o = jnp.split(z, 4, axis=-1)
         i, f, g, o = jax.nn.sigmoid(z_i), jax.nn.sigmoid(z_f), jnp.tanh(z_g), jax.nn.sigmoid(z_o)
         new_c = f * c + i * g
@@ -67,8 +68,46 @@ def _forward(weights: LSTMWeights, carry, xs: jax.Array, starts: jax.Array):
         new_h = o * tanh_c
         return (new_c, new_h), (new_h, (c, h, i, f, g, o, tanh_c))
 
-    (c, h), (hs, saved) = jax.lax.scan(step, carry, (input_part, starts))
-    return ((c, h), hs), saved
+    carry, (hs, residuals) = jax.lax.scan(step, carry, (z_input, starts))
+    return carry, hs, residuals
+
+
+def _xla_recurrent_backward(hidden_kernel: jax.Array, starts: jax.Array, dhs: jax.Array, carry_cotangent, residuals):
+    """The backward loop as a `lax.scan`, then the recurrent weights' gradients as one product
+    over all steps; shapes as in `pi_jax.lstm_kernel.recurrent_backward`."""
+    hidden_kernel_t = hidden_kernel.T
+
+    def step(carry, inputs):
+        dc, dh = carry
+        dh_out, start, (c_prev, _, i, f, g, o, tanh_c) = inputs
+        dh = dh + dh_out
+        dc = dc + dh * o * (1.0 - tanh_c * tanh_c)
+        dz = jnp.concatenate(
+            [dc * g * i * (1.0 - i), dc * c_prev * f * (1.0 - f), dc * i * (1.0 - g * g),
+             dh * tanh_c * o * (1.0 - o)],
+            axis=-1,
+        )
+        dc_prev, dh_prev = dc * f, dz @ hidden_kernel_t
+        return (_reset(dc_prev, start), _reset(dh_prev, start)), dz
+
+    carry_cotangent, dzs = jax.lax.scan(step, carry_cotangent, (dhs, starts, residuals), reverse=True)
+    h_prev = residuals[1]  # [T, B, H], the hidden state each step saw (after resets)
+    return carry_cotangent, dzs, jnp.einsum("tbh,tbz->hz", h_prev, dzs), dzs.sum(axis=(0, 1))
+
+
+def _on_cpu_use_kernel(kernel_fn, xla_fn):
+    """`kernel_fn` where the program runs on the CPU and the kernel is available, else `xla_fn`."""
+    if not lstm_kernel.available():
+        return xla_fn
+    return lambda *args: jax.lax.platform_dependent(*args, cpu=kernel_fn, default=xla_fn)
+
+
+def _forward(weights: LSTMWeights, carry, xs: jax.Array, starts: jax.Array):
+    """Returns ((c, h) after the last step, hs [T, B, H]) and what the backward pass needs."""
+    input_part = xs @ weights.input_kernel + weights.bias  # [T, B, 4H], one product for all steps
+    recurrent_forward = _on_cpu_use_kernel(lstm_kernel.recurrent_forward, _xla_recurrent_forward)
+    carry, hs, residuals = recurrent_forward(input_part, weights.hidden_kernel, carry, starts)
+    return (carry, hs), residuals
 
 
 @jax.custom_vjp
@@ -92,29 +131,14 @@ def _lstm_sequence_fwd(weights, carry, xs, starts):
 def _lstm_sequence_bwd(residuals, cotangents):
     weights, xs, starts, saved = residuals
     (dc_last, dh_last), dhs = cotangents
-    hidden_kernel_t = weights.hidden_kernel.T
-
-    def step(carry, inputs):
-        dc, dh = carry
-        dh_out, start, (c_prev, _, i, f, g, o, tanh_c) = inputs
-        dh = dh + dh_out
-        dc = dc + dh * o * (1.0 - tanh_c * tanh_c)
-        dz = jnp.concatenate(
-            [dc * g * i * (1.0 - i), dc * c_prev * f * (1.0 - f), dc * i * (1.0 - g * g),
-             dh * tanh_c * o * (1.0 - o)],
-            axis=-1,
-        )
-        dc_prev, dh_prev = dc * f, dz @ hidden_kernel_t
-        return (_reset(dc_prev, start), _reset(dh_prev, start)), dz
-
-    (dc_first, dh_first), dzs = jax.lax.scan(
-        step, (dc_last, dh_last), (dhs, starts, saved), reverse=True
+    recurrent_backward = _on_cpu_use_kernel(lstm_kernel.recurrent_backward, _xla_recurrent_backward)
+    (dc_first, dh_first), dzs, hidden_kernel_grad, bias_grad = recurrent_backward(
+        weights.hidden_kernel, starts, dhs, (dc_last, dh_last), saved
     )
-    h_prev = saved[1]  # [T, B, H], the hidden state each step saw (after resets)
     weight_grads = LSTMWeights(
         input_kernel=jnp.einsum("tbx,tbz->xz", xs, dzs),
-        hidden_kernel=jnp.einsum("tbh,tbz->hz", h_prev, dzs),
-        bias=dzs.sum(axis=(0, 1)),
+        hidden_kernel=hidden_kernel_grad,
+        bias=bias_grad,
     )
     dxs = dzs @ weights.input_kernel.T
     return weight_grads, (dc_first, dh_first), dxs, None

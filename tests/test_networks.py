@@ -113,10 +113,17 @@ def test_stepping_one_at_a_time_equals_the_whole_sequence():
     np.testing.assert_allclose(whole, jnp.stack(steps), rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.parametrize("loops", ["auto", "xla"])
 @pytest.mark.parametrize("layers", [1, 2])
-def test_fused_lstm_equals_the_scanned_cell_in_outputs_and_gradients(layers):
-    """The hand-written backward pass (pi_jax.lstm) against JAX's autodiff of nn.OptimizedLSTMCell."""
+def test_fused_lstm_equals_the_scanned_cell_in_outputs_and_gradients(layers, loops, monkeypatch, request):
+    """The hand-written backward pass (pi_jax.lstm) against JAX's autodiff of nn.OptimizedLSTMCell,
+    with the LSTM's loops in the CPU kernel where there is one ("auto") and as XLA loops."""
+    from pi_jax import lstm_kernel
     from pi_jax.networks import BranchPolicy
+
+    monkeypatch.setenv("PI_JAX_LSTM_KERNEL", loops)
+    lstm_kernel.available.cache_clear()
+    request.addfinalizer(lstm_kernel.available.cache_clear)  # later tests choose again
 
     fused = BranchPolicy(POLICY_BRANCHES["pi"], 3, lstm_hidden_size=8, lstm_layers=layers, lstm_head_size=8)
     scanned = fused.clone(fused_lstm=False)
@@ -134,8 +141,10 @@ def test_fused_lstm_equals_the_scanned_cell_in_outputs_and_gradients(layers):
         return (mean**2).sum() + sum((part**3).sum() for part in jax.tree.leaves(new_carry))
 
     value, grads = jax.value_and_grad(loss, argnums=(0, 1))(params, carry, fused)
+    lowered = jax.jit(jax.grad(loss), static_argnums=2).lower(params, carry, fused).as_text()
+    assert ("pi_jax_lstm_forward" in lowered) == lstm_kernel.available()
     expected_value, expected_grads = jax.value_and_grad(loss, argnums=(0, 1))(params, carry, scanned)
-    np.testing.assert_allclose(value, expected_value, rtol=1e-6)
+    np.testing.assert_allclose(value, expected_value, rtol=1e-5)  # the CPU kernel rounds its own way
     assert float(jnp.abs(jax.tree.leaves(expected_grads[0])[0]).max()) > 1e-3
     for a, b in zip(jax.tree.leaves(grads), jax.tree.leaves(expected_grads)):
         np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
