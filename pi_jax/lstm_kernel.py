@@ -24,6 +24,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import threading
 import warnings
 from pathlib import Path
 
@@ -89,9 +90,17 @@ def _build(compiler: str) -> Path:
     return library
 
 
-@functools.cache
+_BUILD_LOCK = threading.Lock()
+
+
 def available() -> bool:
     """Whether the kernel is requested, built and registered with XLA (once per process)."""
+    with _BUILD_LOCK:  # train.py traces init and the chunk on two threads: one builds, one waits
+        return _build_and_register()
+
+
+@functools.cache
+def _build_and_register() -> bool:
     if not requested():
         return False
     compiler = os.environ.get("CXX") or shutil.which("g++") or shutil.which("c++")
@@ -109,6 +118,9 @@ def available() -> bool:
     for target, symbol in ((FORWARD_TARGET, "PiJaxLstmForward"), (BACKWARD_TARGET, "PiJaxLstmBackward")):
         jax.ffi.register_ffi_target(target, jax.ffi.pycapsule(getattr(library, symbol)), platform="cpu")
     return True
+
+
+available.cache_clear = _build_and_register.cache_clear  # decide again (tests change PI_JAX_LSTM_KERNEL)
 
 
 def recurrent_forward(z_input: jax.Array, hidden_kernel: jax.Array, carry, starts: jax.Array):
