@@ -12,7 +12,8 @@
 //   c' = f c + i g             h' = o tanh(c')
 //
 // with c and h zeroed where an episode starts. sigmoid and tanh are computed
-// from one exp (`exp_approx`, within 2 ulp of expf), so results agree with
+// from one exp (`exp_approx`: within 1 ulp over [-87, 88]; tanh and sigmoid
+// within 2e-7 absolute), so results agree with
 // XLA's to about 1e-7, not bit for bit.
 //
 // Shapes (any leading dimensions are independent problems, e.g. seeds under
