@@ -245,7 +245,9 @@ def train(
         f"pi_jax: {config.env} ({config.backend}) / {config.policy}, {config.seeds} seed(s), "
         f"{config.num_updates} updates of {config.num_envs} envs x {config.rollout_length} steps "
         f"per seed, on {len(program.devices)} {platform.upper()} device(s)"
-        + (f", LSTM loops: {lstm_loops}" if lstm_loops else "") + f" -> {run_dir}" + (f" (resuming after update {done_updates})" if resume else "")
+        + (f", LSTM loops: {lstm_loops}" if lstm_loops else "")
+        + f" -> {run_dir}"
+        + (f" (resuming after update {done_updates})" if resume else "")
     )
     try:
         log("compiling the training program (MJX on a CPU takes a minute)...")

@@ -1,9 +1,10 @@
 // The LSTM's two recurrent loops as XLA FFI handlers for the CPU.
 //
-// `pi_jax/lstm.py` computes the input projection and the weight gradients
-// with XLA (one matrix product over all steps each); what is left is the
-// sequential part, one step after another, which XLA's CPU backend runs as
-// about 20 small kernels per step. Here each loop is one call.
+// `pi_jax/lstm.py` computes the input projection, the input kernel's gradient
+// and the input's gradient with XLA (one matrix product over all steps each);
+// what is left is the sequential part, one step after another, which XLA's CPU
+// backend runs as about 20 small kernels per step. Here each loop is one call,
+// the backward one followed by the recurrent kernel's and the bias's gradients.
 //
 // The arithmetic is that of `pi_jax/lstm.py`'s `_xla_recurrent_forward` and
 // `_xla_recurrent_backward` (gate order i, f, g, o):
@@ -303,6 +304,14 @@ static void BackwardSequence(int64_t T, int64_t B, int64_t H, const float* w, co
   }
 }
 
+// Problem p's `count` floats of `result`, first set to the same floats of `initial`: the
+// carry (or its cotangent) that a loop then updates in place.
+static float* CopiedSlice(const F32& initial, F32Out& result, int64_t p, int64_t count) {
+  float* slice = result->typed_data() + p * count;
+  std::memcpy(slice, initial.typed_data() + p * count, count * sizeof(float));
+  return slice;
+}
+
 // Leading dimensions (seeds under vmap) are independent problems; returns how many.
 static int64_t Problems(ffi::Span<const int64_t> dims, int64_t own_rank) {
   int64_t problems = 1;
@@ -322,10 +331,8 @@ ffi::Error Forward(F32 z_input, F32 hidden_kernel, F32 c0, F32 h0, Pred starts,
   }
   F32Out* residual_buffers[kResiduals] = {&c_prev, &h_prev, &gate_i, &gate_f, &gate_g, &gate_o, &tanh_c};
   for (int64_t p = 0, problems = Problems(dims, 3); p < problems; ++p) {
-    float* c = c_last->typed_data() + p * B * H;
-    float* h = h_last->typed_data() + p * B * H;
-    std::memcpy(c, c0.typed_data() + p * B * H, B * H * sizeof(float));
-    std::memcpy(h, h0.typed_data() + p * B * H, B * H * sizeof(float));
+    float* c = CopiedSlice(c0, c_last, p, B * H);
+    float* h = CopiedSlice(h0, h_last, p, B * H);
     float* residuals[kResiduals];
     for (int r = 0; r < kResiduals; ++r) residuals[r] = (*residual_buffers[r])->typed_data() + p * T * B * H;
     ForwardSequence(T, B, H, z_input.typed_data() + p * T * B * 4 * H,
@@ -347,10 +354,8 @@ ffi::Error Backward(F32 hidden_kernel, Pred starts, F32 dhs, F32 dc_last, F32 dh
   }
   const F32* residual_buffers[kResiduals] = {&c_prev, &h_prev, &gate_i, &gate_f, &gate_g, &gate_o, &tanh_c};
   for (int64_t p = 0, problems = Problems(dims, 3); p < problems; ++p) {
-    float* dc = dc_first->typed_data() + p * B * H;
-    float* dh = dh_first->typed_data() + p * B * H;
-    std::memcpy(dc, dc_last.typed_data() + p * B * H, B * H * sizeof(float));
-    std::memcpy(dh, dh_last.typed_data() + p * B * H, B * H * sizeof(float));
+    float* dc = CopiedSlice(dc_last, dc_first, p, B * H);
+    float* dh = CopiedSlice(dh_last, dh_first, p, B * H);
     const float* residuals[kResiduals];
     for (int r = 0; r < kResiduals; ++r) residuals[r] = residual_buffers[r]->typed_data() + p * T * B * H;
     float* dz_p = dz->typed_data() + p * T * B * G;
