@@ -91,6 +91,9 @@ class Env:
             and self._env.sys.opt.ls_iterations > max_ls_iterations
         ):
             self._env.sys = self.physics_model(max_ls_iterations)
+        # One trace of brax's reset, shared by `reset`, `resample_reset` and `observation_size`
+        # (tracing an MJX reset takes seconds; jit's cache makes the later uses free).
+        self._brax_reset = jax.jit(lambda key: self._env.reset(key))
 
     @classmethod
     def from_config(cls, config) -> "Env":
@@ -114,7 +117,7 @@ class Env:
         first call took 24 s and 1.3 GB on hopper, each later one 1.4 s and 8 MB
         more (the memory creep of checkpointed runs, which record this size).
         """
-        reset = jax.eval_shape(self._env.reset, jax.random.PRNGKey(0))
+        reset = jax.eval_shape(self._brax_reset, jax.random.PRNGKey(0))
         return int(reset.obs.shape[-1])
 
     @property
@@ -122,12 +125,12 @@ class Env:
         return int(self._env.action_size)
 
     def reset(self, key: jax.Array) -> EnvState:
-        core = self._env.reset(key)
+        core = self._brax_reset(key)
         return EnvState(core=core, reset_core=core, steps=jnp.zeros((), jnp.int32))
 
     def resample_reset(self, state: EnvState, key: jax.Array) -> EnvState:
         """Draws a new random state to restart from at the next episode end."""
-        return state.replace(reset_core=self._env.reset(key))
+        return state.replace(reset_core=self._brax_reset(key))
 
     def step(self, state: EnvState, action: jax.Array) -> tuple[EnvState, StepInfo]:
         """Steps one environment with `action` in [-1, 1]^action_size, resetting it if done."""

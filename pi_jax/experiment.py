@@ -25,7 +25,7 @@ from pi_jax import checkpoints, lstm_kernel
 from pi_jax.config import Config
 from pi_jax.devices import replicated, seed_devices, split_seeds
 from pi_jax.envs import Env, resolve_backend
-from pi_jax.networks import param_count
+from pi_jax.networks import POLICY_BRANCHES, param_count
 from pi_jax.ppo.trainer import RECENT_EPISODES, PPOTrainer, TrainState
 from pi_jax.run_dir import RunWriter, read_metrics
 
@@ -87,6 +87,8 @@ class Program:
 
 
 def build_program(config: Config) -> Program:
+    if "lstm" in POLICY_BRANCHES[config.policy]:
+        lstm_kernel.build_in_background()
     env = Env.from_config(config)
     trainer = PPOTrainer(config, env)
     init = jax.jit(jax.vmap(trainer.init), compiler_options=INIT_COMPILER_OPTIONS)
@@ -229,7 +231,6 @@ def train(
     program = build_program(config)
     env = program.trainer.env
     mngr = checkpoints.manager(run_dir, keep=config.keep_checkpoints, create=not resume)
-    compile_start = time.perf_counter()
     if resume:  # read everything first: a bad checkpoint must leave the run directory untouched
         done_updates = checkpoints.resolve_step(mngr, None)
         state = checkpoints.restore_train_state(mngr, done_updates, program.abstract_state(config.seeds))
@@ -252,7 +253,7 @@ def train(
     try:
         log("compiling the training program (MJX on a CPU takes a minute)...")
         chunk, state = program.compile(state)
-        compile_seconds = time.perf_counter() - compile_start
+        compile_seconds = time.perf_counter() - start  # all of it: build, trace, compile, init
 
         def save(state) -> int:
             return checkpoints.save(mngr, state, config, env.observation_size, env.action_size)

@@ -99,6 +99,20 @@ def available() -> bool:
         return _build_and_register()
 
 
+_REGISTERED: list[ctypes.CDLL] = []
+"""The library whose handlers XLA has (kept referenced, so it is never unloaded)."""
+
+
+def _register(library: ctypes.CDLL) -> None:
+    """Registers the two handlers with XLA, once per process: XLA refuses a second registration
+    of a target name (e.g. after `available.cache_clear()` and a build into another cache)."""
+    if _REGISTERED:
+        return
+    for target, symbol in ((FORWARD_TARGET, "PiJaxLstmForward"), (BACKWARD_TARGET, "PiJaxLstmBackward")):
+        jax.ffi.register_ffi_target(target, jax.ffi.pycapsule(getattr(library, symbol)), platform="cpu")
+    _REGISTERED.append(library)
+
+
 @functools.cache
 def _build_and_register() -> bool:
     if not requested():
@@ -115,12 +129,26 @@ def _build_and_register() -> bool:
     except OSError as error:  # e.g. an unwritable cache directory
         warnings.warn(f"pi_jax: the LSTM kernel could not be built or loaded ({error}), so XLA loops are used")
         return False
-    for target, symbol in ((FORWARD_TARGET, "PiJaxLstmForward"), (BACKWARD_TARGET, "PiJaxLstmBackward")):
-        jax.ffi.register_ffi_target(target, jax.ffi.pycapsule(getattr(library, symbol)), platform="cpu")
+    _register(library)
     return True
 
 
 available.cache_clear = _build_and_register.cache_clear  # decide again (tests change PI_JAX_LSTM_KERNEL)
+
+
+def build_in_background() -> threading.Thread:
+    """Starts `available()` on another thread, so that a first build (g++, about 3 to 5 s) runs
+    while the caller traces; the first trace that needs the kernel waits for it."""
+
+    def build():
+        try:
+            available()
+        except ConfigError:  # a bad PI_JAX_LSTM_KERNEL: raised again where the kernel is needed
+            pass
+
+    thread = threading.Thread(target=build, name="pi_jax-lstm-kernel-build")
+    thread.start()
+    return thread
 
 
 def recurrent_forward(z_input: jax.Array, hidden_kernel: jax.Array, carry, starts: jax.Array):

@@ -278,6 +278,7 @@ class PPOTrainer:
         (A `lax.cond` per slot did the same, but made each update 0.3 to 0.4 s slower.)
         Returns (states, metrics [S, updates_per_chunk]); skipped slots' metrics are 0.
         """
+        @jax.jit  # traced once: `eval_shape` below and the loop body share the trace
         def update_all(states):
             states, data, epoch_keys, rollout_metrics = self.collect_seeds(states)
             states, learn_metrics = self.learn_seeds(states, data, epoch_keys)
