@@ -25,7 +25,7 @@ from pi_jax import checkpoints, lstm_kernel
 from pi_jax.config import Config
 from pi_jax.devices import replicated, seed_devices, split_seeds
 from pi_jax.envs import Env, resolve_backend
-from pi_jax.networks import POLICY_BRANCHES, param_count
+from pi_jax.networks import param_count
 from pi_jax.ppo.trainer import RECENT_EPISODES, PPOTrainer, TrainState
 from pi_jax.run_dir import RunWriter, read_metrics
 
@@ -87,10 +87,10 @@ class Program:
 
 
 def build_program(config: Config) -> Program:
-    if "lstm" in POLICY_BRANCHES[config.policy]:
-        lstm_kernel.build_in_background()
     env = Env.from_config(config)
     trainer = PPOTrainer(config, env)
+    if trainer.policy.is_recurrent:
+        lstm_kernel.build_in_background()  # g++ runs while the program traces
     init = jax.jit(jax.vmap(trainer.init), compiler_options=INIT_COMPILER_OPTIONS)
     devices = seed_devices(config.seeds)
     chunk = split_seeds(trainer.run_chunk, config.seeds, devices)
@@ -241,19 +241,20 @@ def train(
     writer = RunWriter(run_dir, config, tensorboard=tensorboard,
                        resume_after_update=done_updates if resume else None)
     platform = program.devices[0].platform
-    lstm_loops = lstm_kernel.describe(platform) if program.trainer.policy.is_recurrent else None
     log(
         f"pi_jax: {config.env} ({config.backend}) / {config.policy}, {config.seeds} seed(s), "
         f"{config.num_updates} updates of {config.num_envs} envs x {config.rollout_length} steps "
-        f"per seed, on {len(program.devices)} {platform.upper()} device(s)"
-        + (f", LSTM loops: {lstm_loops}" if lstm_loops else "")
-        + f" -> {run_dir}"
+        f"per seed, on {len(program.devices)} {platform.upper()} device(s) -> {run_dir}"
         + (f" (resuming after update {done_updates})" if resume else "")
     )
     try:
         log("compiling the training program (MJX on a CPU takes a minute)...")
         chunk, state = program.compile(state)
         compile_seconds = time.perf_counter() - start  # all of it: build, trace, compile, init
+        # Asked only now: before the trace, it would wait for a first build of the kernel (g++,
+        # started in `build_program`) instead of letting it run while the program traces.
+        lstm_loops = lstm_kernel.describe(platform) if program.trainer.policy.is_recurrent else None
+        log(f"compiled in {compile_seconds:.0f} s" + (f"; LSTM loops: {lstm_loops}" if lstm_loops else ""))
 
         def save(state) -> int:
             return checkpoints.save(mngr, state, config, env.observation_size, env.action_size)
