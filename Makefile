@@ -1,14 +1,17 @@
-# `make train` and `make test` each set up their own virtual environment first.
+# `make train` and `make test` each set up their own virtual environment first,
+# from requirements.lock: the exact versions (and hashes) pi_jax is tested with.
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
+LOCK := requirements.lock
 
-.PHONY: setup train test clean
+.PHONY: setup train test lock clean
 
-$(BIN)/.installed: pyproject.toml
+$(BIN)/.installed: pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip install --quiet --require-hashes --only-binary :all: -r $(LOCK)
+	$(BIN)/pip install --quiet --no-deps -e .
 	touch $@
 
 setup: $(BIN)/.installed
@@ -18,6 +21,12 @@ train: setup
 
 test: setup
 	$(BIN)/python -m pytest -q
+
+# Re-resolve the lock from pyproject.toml's ranges (the latest versions they allow,
+# for every platform and Python >= 3.11). Needs uv (`pip install uv`).
+lock:
+	uv pip compile pyproject.toml --extra test --universal --generate-hashes \
+		--custom-compile-command "make lock" --output-file $(LOCK)
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -20,9 +20,9 @@ def _add_xla_flag(name: str, value: str) -> None:
 # before the first computation. A value the user put in XLA_FLAGS is kept.
 #
 # XLA's CPU runtime can wedge (all worker threads idle, the program never
-# finishes) on some vmapped graphs, e.g. initialising 5 seeds of the `pi` policy
-# with jax 0.10.2. Its concurrency-optimised scheduler is what exposes it here;
-# turning it off avoids the hang.
+# finishes) on some vmapped graphs: the 5-seed hopper `pi` training chunk does,
+# with jax/jaxlib 0.10.1 and 0.10.2 alike. Its concurrency-optimised scheduler is
+# what exposes it here; turning it off avoids the hang.
 _add_xla_flag("xla_cpu_enable_concurrency_optimized_scheduler", "false")
 # One CPU device per core, so that the seeds train on all cores (pi_jax.devices).
 # XLA_FLAGS=--xla_force_host_platform_device_count=1 keeps everything on one core.
