@@ -25,6 +25,7 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+from pi_jax import quiet  # noqa: F401  (before brax: drops known, harmless messages)
 from brax import envs as brax_envs
 from flax import struct
 

@@ -20,6 +20,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
+from pi_jax import quiet  # noqa: F401  (before brax: drops known, harmless messages)
 from brax.training.acme import running_statistics, specs
 
 from pi_jax import checkpoints

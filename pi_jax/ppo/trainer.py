@@ -21,6 +21,7 @@ from typing import Any, Callable
 import jax
 import jax.numpy as jnp
 import optax
+from pi_jax import quiet  # noqa: F401  (before brax: drops known, harmless messages)
 from brax.training.acme import running_statistics, specs
 from flax import struct
 

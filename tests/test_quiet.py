@@ -1,0 +1,53 @@
+"""Known, harmless dependency messages are dropped; every other line still gets through."""
+
+import subprocess
+import sys
+
+from pi_jax.quiet import without_warp_probe
+from pi_jax.stderr_filter import split_output
+
+AOT_LINE = (
+    b"E1216 07:47:06.455520    5172 cpu_aot_loader.cc:195] Loading XLA:CPU AOT result. Target machine "
+    b"feature +prefer-no-gather is not  supported on the host machine. Machine type used for XLA:CPU "
+    b"compilation doesn't match the machine type for execution. Compile machine features: [+64bit] vs "
+    b"host machine features: [64bit]. This could lead to execution errors such as SIGILL.\n"
+)
+
+
+def test_only_the_lines_of_an_absent_warp_are_dropped_from_mujoco_mjx_import_output():
+    printed = (
+        "Failed to import warp: No module named 'warp'\n"
+        "Failed to import mujoco_warp: No module named 'warp'\n"
+        "Failed to import warp: CUDA driver version is insufficient\n"  # installed but broken: shown
+        "something else\n"
+    )
+    assert without_warp_probe(printed) == "Failed to import warp: CUDA driver version is insufficient\nsomething else\n"
+
+
+def test_stderr_filter_drops_the_aot_feature_lines_only():
+    scatter = AOT_LINE.replace(b"prefer-no-gather", b"prefer-no-scatter")
+    other_error = b"E1216 07:47:06.5 5172 cpu_compiler.cc:99] Something else went wrong.\n"
+    out, held = split_output(b"", AOT_LINE + b"Traceback (most recent call last):\n" + scatter + other_error)
+    assert (out, held) == (b"Traceback (most recent call last):\n" + other_error, b"")
+
+
+def test_stderr_filter_holds_a_partial_log_line_and_passes_a_progress_bar_on_at_once():
+    out, held = split_output(b"", b"\rtraining:  40%|####")
+    assert (out, held) == (b"\rtraining:  40%|####", b"")
+    out, held = split_output(b"", AOT_LINE[:100])
+    assert (out, held) == (b"", AOT_LINE[:100])
+    assert split_output(held, AOT_LINE[100:] + b"next") == (b"next", b"")
+
+
+def test_stderr_filter_in_a_real_process_keeps_the_last_words_of_an_abort():
+    code = (
+        "import os\n"
+        "from pi_jax import stderr_filter\n"
+        "stderr_filter.install()\n"
+        f"os.write(2, {AOT_LINE!r})\n"
+        "os.write(2, b'kept before the abort\\n')\n"
+        "os.abort()\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=60)
+    assert proc.returncode != 0
+    assert proc.stderr == b"kept before the abort\n"
