@@ -23,13 +23,21 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--env", help=f"task: {', '.join(config_lib.TASKS)} (default: from the config)")
     parser.add_argument("--policy", help=f"policy: {', '.join(config_lib.POLICIES)} (default: from the config)")
     parser.add_argument("--seeds", type=int, help="train seeds 1..N together (default: from the config)")
-    parser.add_argument("--steps", type=int, help="env steps per seed (default: from the config)")
+    parser.add_argument(
+        "--steps", metavar="N",
+        help="env steps per seed: 2000000, 2_000_000 or 2e6 (default: from the config)",
+    )
     parser.add_argument(
         "--config", help="a YAML file, or the name of a preset in configs/ (default: paper)",
     )
     parser.add_argument(
         "--resume", metavar="RUN_DIR",
         help="continue RUN_DIR from its latest checkpoint (its saved config; --steps may extend it)",
+    )
+    parser.add_argument(
+        "--from-update", type=int, metavar="N",
+        help="with --resume: continue from the checkpoint of update N instead of the latest "
+        "(metrics after N are dropped, newer checkpoints moved to RUN_DIR/discarded_checkpoints/)",
     )
     parser.add_argument("--run-dir", help="where to write the run (default: runs/<env>-<policy>-<time>/)")
     parser.add_argument(
@@ -40,12 +48,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def step_count(text: str) -> int:
+    """A whole number of steps as people write it: "2000000", "2_000_000", "2e6", "2.5e3"."""
+    try:
+        return int(text)  # also reads "2_000_000"
+    except ValueError:
+        pass
+    try:
+        value = float(text)
+    except ValueError:
+        value = None
+    if value is None or not value.is_integer():
+        raise ConfigError(f"--steps expects a whole number of env steps (2000000, 2_000_000 or 2e6), got {text!r}")
+    return int(value)
+
+
 def requested_values(args: argparse.Namespace) -> dict:
     """The config keys set on the command line by flags, then by --set."""
     values = {}
-    for flag, key in (("env", "env"), ("policy", "policy"), ("seeds", "seeds"), ("steps", "total_steps")):
+    for flag, key in (("env", "env"), ("policy", "policy"), ("seeds", "seeds")):
         if getattr(args, flag) is not None:
             values[key] = getattr(args, flag)
+    if args.steps is not None:
+        values["total_steps"] = step_count(args.steps)
     for text in args.overrides:
         key, value = config_lib.parse_override(text)
         values[key] = value
@@ -82,13 +107,24 @@ def resume_config(args: argparse.Namespace, run_dir: pathlib.Path) -> config_lib
     return checked
 
 
-def check_resumable(run_dir: pathlib.Path, config: config_lib.Config) -> None:
-    """The run has a readable latest checkpoint written by the same config."""
+def check_resumable(run_dir: pathlib.Path, config: config_lib.Config, from_update: int | None) -> None:
+    """The checkpoint to continue from (`from_update`, or the latest) reads back whole and
+    was written by the same config. A damaged one names the newest readable one before it."""
     from pi_jax import checkpoints
 
     mngr = checkpoints.open_existing(run_dir)
     try:
-        step = checkpoints.resolve_step(mngr, None)
+        step = checkpoints.resolve_step(mngr, from_update)
+        try:
+            checkpoints.check_readable(mngr, step)
+        except checkpoints.CheckpointError as error:
+            older = checkpoints.newest_readable(mngr, before=step)
+            hint = (
+                "and no older checkpoint can be read" if older is None else
+                f"the newest readable checkpoint is update {older}: "
+                f"continue from it with --resume {run_dir} --from-update {older}"
+            )
+            raise ConfigError(f"{error}; {hint}") from None
         meta_config = config_lib.from_dict(checkpoints.restore_meta(mngr, step)["config"])
     finally:
         mngr.close()
@@ -107,12 +143,14 @@ def check_run_dir(run_dir: pathlib.Path) -> None:
 
 def choose_run(args: argparse.Namespace) -> tuple[config_lib.Config, pathlib.Path]:
     """The validated config and run directory of this command; ConfigError if unusable."""
+    if args.from_update is not None and not args.resume:
+        raise ConfigError("--from-update N needs --resume RUN_DIR")
     if args.resume:
         if args.run_dir:
             raise ConfigError("--resume continues RUN_DIR in place; do not give --run-dir as well")
         run_dir = pathlib.Path(args.resume)
         config = resume_config(args, run_dir)
-        check_resumable(run_dir, config)
+        check_resumable(run_dir, config, args.from_update)
         return config, run_dir
     config = resolve_config(args)
     if args.run_dir:
@@ -136,7 +174,8 @@ def main(argv: list[str] | None = None) -> int:
 
         requested()  # a bad PI_JAX_LSTM_KERNEL is refused here, before anything compiles
 
-        _, summary = train(config, run_dir, resume=bool(args.resume), progress=not args.no_progress)
+        _, summary = train(config, run_dir, resume=bool(args.resume), from_update=args.from_update,
+                           progress=not args.no_progress)
     except ConfigError as error:  # bad input, or a checkpoint that cannot be read
         parser.exit(2, f"train.py: error: {error}\n")
     return 1 if summary["status"] == "diverged" else 0

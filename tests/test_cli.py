@@ -37,6 +37,23 @@ def test_bad_input_exits_2_with_one_line(argv, message, capsys):
     assert err.count("\n") == 1
 
 
+@pytest.mark.parametrize("text, steps", [("3e6", 3_000_000), ("2_000_000", 2_000_000), ("2000000", 2_000_000), ("2.5e3", 2500)])
+def test_steps_are_read_as_people_write_them(text, steps):
+    from pi_jax.cli import build_parser, resolve_config
+
+    assert resolve_config(build_parser().parse_args(["--steps", text])).total_steps == steps
+
+
+@pytest.mark.parametrize("text", ["1e-3", "2.5", "two", "inf"])
+def test_steps_that_are_not_a_whole_number_are_refused(text, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--steps", text])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert f"--steps expects a whole number of env steps (2000000, 2_000_000 or 2e6), got '{text}'" in err
+    assert err.count("\n") == 1
+
+
 def test_existing_run_dir_is_refused(tmp_path, capsys):
     (tmp_path / "metrics.csv").write_text("precious\n")
     with pytest.raises(SystemExit) as info:
@@ -60,6 +77,9 @@ def test_tiny_run_writes_config_metrics_summary_and_tensorboard(tiny_config, tmp
         cwd=ROOT, capture_output=True, text=True, timeout=600, env={**os.environ},
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
+    # mujoco-mjx's probe for Warp and XLA's AOT-loader feature check are silenced (pi_jax.quiet).
+    assert "Failed to import" not in proc.stdout + proc.stderr
+    assert "cpu_aot_loader" not in proc.stderr
 
     saved = yaml.safe_load((run_dir / "config.yaml").read_text())
     assert saved == tiny_config.to_dict()
