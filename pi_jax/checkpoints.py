@@ -125,6 +125,41 @@ def resolve_step(mngr: ocp.CheckpointManager, step: int | None) -> int:
     return step
 
 
+def check_readable(mngr: ocp.CheckpointManager, step: int) -> None:
+    """Reads every item of checkpoint `step` back (as saved, without a target);
+    CheckpointError if one is missing or damaged."""
+    _restore(mngr, step, train_state=ocp.args.StandardRestore(), policy=ocp.args.StandardRestore(),
+             meta=ocp.args.JsonRestore())
+
+
+def readable(mngr: ocp.CheckpointManager, step: int) -> bool:
+    try:
+        check_readable(mngr, step)
+    except CheckpointError:
+        return False
+    return True
+
+
+def newest_readable(mngr: ocp.CheckpointManager, before: int) -> int | None:
+    """The newest checkpoint older than update `before` that reads back whole; None if none does."""
+    return next((s for s in sorted(mngr.all_steps(), reverse=True) if s < before and readable(mngr, s)), None)
+
+
+def discard_after(run_dir: str | pathlib.Path, step: int) -> list[int]:
+    """Moves the checkpoints newer than `step` to RUN_DIR/discarded_checkpoints/ (a run
+    continued from `step` would overwrite them); returns their updates. Nothing is deleted."""
+    source = checkpoint_dir(run_dir)
+    newer = sorted(int(p.name) for p in source.iterdir() if p.name.isdigit() and int(p.name) > step)
+    target = pathlib.Path(run_dir) / "discarded_checkpoints"
+    for update in newer:
+        target.mkdir(exist_ok=True)
+        destination, copy = target / str(update), 1
+        while destination.exists():  # discarded twice: keep both
+            destination, copy = target / f"{update}.{copy}", copy + 1
+        (source / str(update)).rename(destination)
+    return newer
+
+
 def restore_meta(mngr: ocp.CheckpointManager, step: int) -> dict[str, Any]:
     return _restore(mngr, step, meta=ocp.args.JsonRestore())["meta"]
 

@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pi_jax import checkpoints, lstm_kernel
+from pi_jax import checkpoints, lstm_kernel, versions
 from pi_jax.config import Config
 from pi_jax.devices import replicated, seed_devices, split_seeds
 from pi_jax.envs import Env, resolve_backend
@@ -136,11 +136,12 @@ class LearningCurves:
                 self.latest[s] = episode_return[s, finished[-1]]
 
     @classmethod
-    def from_metrics_file(cls, run_dir: pathlib.Path, num_seeds: int) -> "LearningCurves":
-        """Rebuilds the sums from metrics.csv (when resuming a run)."""
+    def from_metrics_file(cls, run_dir: pathlib.Path, num_seeds: int, last_update: int) -> "LearningCurves":
+        """Rebuilds the sums from the rows of metrics.csv up to `last_update` (when resuming
+        from that update's checkpoint; later rows are dropped and trained again)."""
         curves = cls(num_seeds)
         for row in read_metrics(run_dir):
-            if row["episodes"] > 0:
+            if row["episodes"] > 0 and row["update"] <= last_update:
                 s = int(row["seed"]) - 1
                 value = float(np.float32(row["episode_return"]))  # the float32 the program returned
                 curves.sums[s] += value
@@ -213,6 +214,7 @@ def train(
     run_dir: str | pathlib.Path,
     *,
     resume: bool = False,
+    from_update: int | None = None,
     progress: bool = True,
     tensorboard: bool = True,
     stop_after_updates: int | None = None,
@@ -220,8 +222,9 @@ def train(
 ) -> tuple[TrainState, dict[str, Any]]:
     """Trains seeds 1..config.seeds in one program and writes the run directory.
 
-    With `resume`, continues `run_dir` from its latest checkpoint (the caller has
-    checked that `config` matches it). `stop_after_updates` stops the run as an
+    With `resume`, continues `run_dir` from its latest checkpoint, or from the one of
+    update `from_update` (the caller has checked that `config` matches it); newer
+    checkpoints are moved to RUN_DIR/discarded_checkpoints/. `stop_after_updates` stops the run as an
     interrupt would, after that many updates in total (for tests and
     experiments). Returns the final TrainState (leading seed axis [S]) and the summary.
     """
@@ -232,9 +235,14 @@ def train(
     env = program.trainer.env
     mngr = checkpoints.manager(run_dir, keep=config.keep_checkpoints, create=not resume)
     if resume:  # read everything first: a bad checkpoint must leave the run directory untouched
-        done_updates = checkpoints.resolve_step(mngr, None)
+        done_updates = checkpoints.resolve_step(mngr, from_update)
         state = checkpoints.restore_train_state(mngr, done_updates, program.abstract_state(config.seeds))
-        curves = LearningCurves.from_metrics_file(run_dir, config.seeds)
+        curves = LearningCurves.from_metrics_file(run_dir, config.seeds, done_updates)
+        discarded = checkpoints.discard_after(run_dir, done_updates)
+        if discarded:
+            mngr.reload()
+            log(f"pi_jax: moved the checkpoints of updates {', '.join(map(str, discarded))} "
+                f"to {run_dir / 'discarded_checkpoints'}")
     else:
         done_updates, state = 0, None  # initialised while the chunk compiles
         curves = LearningCurves(config.seeds)
@@ -316,6 +324,7 @@ def train(
             "compile_seconds": compile_seconds,
             "env_steps_per_second": run_updates * steps_per_round / run_seconds if run_seconds > 0 else math.nan,
             "peak_memory_mb": peak_memory_mb(),
+            "versions": versions.installed(),
             "param_counts": {
                 "policy": param_count(first["policy"]) + param_count(first["log_std"]),
                 "value": param_count(first["value"]),

@@ -51,6 +51,8 @@ class RunCurves:
     """Mean of each seed's raw curve (updates that finished an episode), as in summary.json."""
     final_reward: dict[int, float]
     """From summary.json (last 10 finished episodes); NaN if the run has no summary."""
+    versions: dict[str, str] | None
+    """The library versions the run used (summary.json); None if not recorded."""
     notes: list[str]
 
 
@@ -88,16 +90,36 @@ def load_run(run_dir: str | pathlib.Path) -> RunCurves:
     if not rows or not np.isfinite(raw).any():
         notes.append(f"{run_dir.name}: no training episode has finished yet")
     final = {s: math.nan for s in seeds}
+    versions = None
     summary_path = run_dir / "summary.json"
     if summary_path.is_file():
-        per_seed = json.loads(summary_path.read_text()).get("per_seed", {})
+        summary = json.loads(summary_path.read_text())
+        per_seed = summary.get("per_seed", {})
         final = {s: _number(per_seed.get(str(s), {}).get("final_reward")) for s in seeds}
+        versions = summary.get("versions")
+        if versions is None:
+            notes.append(f"{run_dir.name}: summary.json records no library versions")
     else:
         notes.append(f"{run_dir.name}: no summary.json (run still going or stopped abruptly); final reward left empty")
     return RunCurves(
         run_dir, config.env, config.policy, seeds, np.array(steps, dtype=float),
-        np.stack([carry_forward(r) for r in raw]) if len(seeds) else raw, average, final, notes,
+        np.stack([carry_forward(r) for r in raw]) if len(seeds) else raw, average, final, versions, notes,
     )
+
+
+def version_notes(runs: Sequence[RunCurves]) -> list[str]:
+    """One note per library whose version differs between the runs that record versions."""
+    recorded = [r for r in runs if r.versions]
+    notes = []
+    for package in dict.fromkeys(p for r in recorded for p in r.versions):
+        used = {}
+        for run in recorded:
+            used.setdefault(run.versions.get(package, "not recorded"), []).append(run.run_dir.name)
+        if len(used) > 1:
+            notes.append(f"runs used different {package} versions: " + "; ".join(
+                f"{version} ({', '.join(names)})" for version, names in sorted(used.items())
+            ))
+    return notes
 
 
 def _number(value: Any) -> float:
@@ -181,7 +203,7 @@ def _steps_label(x: float, _position=None) -> str:
 def write_report(run_dirs: Sequence[str | pathlib.Path], out_dir: str | pathlib.Path) -> dict[str, Any]:
     """Writes the PNG, table1.md and table1.csv to `out_dir`; returns paths, table and notes."""
     runs = [load_run(d) for d in run_dirs]
-    notes = [n for r in runs for n in r.notes]
+    notes = [n for r in runs for n in r.notes] + version_notes(runs)
     for env in dict.fromkeys(r.env for r in runs):
         lengths = {int(r.env_steps[-1]) if len(r.env_steps) else 0 for r in runs if r.env == env}
         if len(lengths) > 1:

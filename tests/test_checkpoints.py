@@ -167,20 +167,49 @@ def test_resume_without_checkpoints(copy_of_run, capsys):
     assert snapshot(copy_of_run) == before
 
 
-@pytest.mark.parametrize("damage", ["truncate", "delete"])
-def test_damaged_checkpoint_is_a_clear_error_and_changes_nothing(copy_of_run, damage, capsys):
-    step_dir = copy_of_run / "checkpoints" / "4" / "train_state"
+def damage_checkpoint(run_dir: pathlib.Path, update: int, damage: str) -> None:
+    """Truncates the biggest file of a checkpoint's train_state, or deletes that item."""
+    step_dir = run_dir / "checkpoints" / str(update) / "train_state"
     files = sorted(p for p in step_dir.rglob("*") if p.is_file() and p.stat().st_size > 0)
     biggest = max(files, key=lambda p: p.stat().st_size)
     if damage == "truncate":
         biggest.write_bytes(biggest.read_bytes()[: biggest.stat().st_size // 2])
     else:
         shutil.rmtree(step_dir)
+
+
+@pytest.mark.parametrize("damage", ["truncate", "delete"])
+def test_damaged_checkpoint_is_refused_naming_the_newest_readable_one(copy_of_run, damage, capsys):
+    damage_checkpoint(copy_of_run, 4, damage)
     before = snapshot(copy_of_run)
     exits_2(["--resume", str(copy_of_run), "--no-progress"])
     err = capsys.readouterr().err
-    assert "cannot be read" in err and err.count("\n") == 1
+    assert "checkpoints/4 cannot be read" in err and err.count("\n") == 1
+    assert f"the newest readable checkpoint is update 2: continue from it with --resume {copy_of_run} --from-update 2" in err
     assert snapshot(copy_of_run) == before
+
+
+def test_resume_from_an_older_checkpoint_past_a_damaged_one(copy_of_run, tiny_run, capsys):
+    damage_checkpoint(copy_of_run, 4, "truncate")
+    assert train_main(["--resume", str(copy_of_run), "--from-update", "2", "--no-progress"]) == 0
+    assert "moved the checkpoints of updates 4" in capsys.readouterr().out
+    # The same run as in one go: metrics cut back to update 2, then trained again.
+    one_go_dir, _, one_go_summary = tiny_run
+    assert without_wall_seconds(copy_of_run / "metrics.csv") == without_wall_seconds(one_go_dir / "metrics.csv")
+    summary = json.loads((copy_of_run / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["latest_checkpoint"] == 4
+    for seed, metrics in one_go_summary["per_seed"].items():  # rows after update 2 counted once
+        assert summary["per_seed"][seed]["average_reward"] == pytest.approx(metrics["average_reward"], rel=1e-12)
+    # The damaged checkpoint is kept aside, not deleted; the new one reads back.
+    assert (copy_of_run / "discarded_checkpoints" / "4" / "train_state").is_dir()
+    assert pi_jax.load_policy(copy_of_run).step == 4
+
+
+def test_from_update_needs_resume_and_a_saved_update(copy_of_run, capsys):
+    exits_2(["--from-update", "2"])
+    assert "--from-update N needs --resume RUN_DIR" in capsys.readouterr().err
+    exits_2(["--resume", str(copy_of_run), "--from-update", "3"])
+    assert "no checkpoint for update 3" in capsys.readouterr().err
 
 
 def test_evaluate_bad_inputs(copy_of_run, tmp_path, capsys):

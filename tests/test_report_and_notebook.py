@@ -52,6 +52,23 @@ def test_report_of_two_runs(tiny_run, tmp_path):
         assert list(csv.reader(f))[1] == row
 
 
+def test_report_notes_runs_made_with_different_library_versions(tiny_run, tmp_path):
+    from pi_jax import versions
+
+    pi_dir = tiny_run[0]
+    assert json.loads((pi_dir / "summary.json").read_text())["versions"] == versions.installed()
+    other = tmp_path / "other"
+    shutil.copytree(pi_dir, other, ignore=shutil.ignore_patterns("checkpoints", "tensorboard"))
+    summary = json.loads((other / "summary.json").read_text())
+    summary["versions"]["jax"] = "0.10.2"
+    (other / "summary.json").write_text(json.dumps(summary))
+    notes = write_report([pi_dir, other], tmp_path / "out")["notes"]
+    used = sorted([("0.10.2", "other"), (versions.installed()["jax"], pi_dir.name)])
+    assert "runs used different jax versions: " + "; ".join(f"{v} ({name})" for v, name in used) in notes
+    assert not any("flax" in n for n in notes)
+    assert not any("versions" in n for n in write_report([pi_dir], tmp_path / "same")["notes"])
+
+
 def test_report_cli_bad_dir_and_empty_run(tiny_run, tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         report_main([str(tmp_path)])
@@ -79,4 +96,5 @@ def test_notebook_runs_top_to_bottom(tmp_path):
         del os.environ["PI_JAX_NOTEBOOK_TINY"], os.environ["PI_JAX_NOTEBOOK_RUNS"]
     text = "\n".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
     assert "checkpoint at update" in text and "lstm" in text
+    assert "Failed to import" not in text  # mujoco-mjx's probe for Warp is silenced
     assert list(tmp_path.glob("notebook-*/report/learning_curves.png"))
