@@ -125,11 +125,11 @@ def resolve_step(mngr: ocp.CheckpointManager, step: int | None) -> int:
     return step
 
 
-def check_readable(mngr: ocp.CheckpointManager, step: int) -> None:
-    """Reads every item of checkpoint `step` back (as saved, without a target);
-    CheckpointError if one is missing or damaged."""
-    _restore(mngr, step, train_state=ocp.args.StandardRestore(), policy=ocp.args.StandardRestore(),
-             meta=ocp.args.JsonRestore())
+def check_readable(mngr: ocp.CheckpointManager, step: int) -> dict[str, Any]:
+    """Reads every item of checkpoint `step` back (as saved, without a target) and returns
+    its meta; CheckpointError if one is missing or damaged."""
+    return _restore(mngr, step, train_state=ocp.args.StandardRestore(), policy=ocp.args.StandardRestore(),
+                    meta=ocp.args.JsonRestore())["meta"]
 
 
 def readable(mngr: ocp.CheckpointManager, step: int) -> bool:

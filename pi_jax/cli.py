@@ -116,7 +116,7 @@ def check_resumable(run_dir: pathlib.Path, config: config_lib.Config, from_updat
     try:
         step = checkpoints.resolve_step(mngr, from_update)
         try:
-            checkpoints.check_readable(mngr, step)
+            meta = checkpoints.check_readable(mngr, step)
         except checkpoints.CheckpointError as error:
             older = checkpoints.newest_readable(mngr, before=step)
             hint = (
@@ -125,7 +125,7 @@ def check_resumable(run_dir: pathlib.Path, config: config_lib.Config, from_updat
                 f"continue from it with --resume {run_dir} --from-update {older}"
             )
             raise ConfigError(f"{error}; {hint}") from None
-        meta_config = config_lib.from_dict(checkpoints.restore_meta(mngr, step)["config"])
+        meta_config = config_lib.from_dict(meta["config"])
     finally:
         mngr.close()
     key = first_conflict(meta_config, config, config_lib.FIELDS)
