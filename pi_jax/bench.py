@@ -76,9 +76,10 @@ def physics_throughput(env, groups: int, group_size: int, steps: int, num_device
 def trainer_throughput(config, updates: int) -> dict:
     import jax.numpy as jnp
 
-    from pi_jax.experiment import build_program, resolve, seed_keys
+    from pi_jax.config import as_run
+    from pi_jax.experiment import build_program, seed_keys
 
-    config = resolve(config.replace(updates_per_chunk=updates))
+    config = as_run(config.replace(updates_per_chunk=updates))
     program = build_program(config)
     state = program.place(program.init(seed_keys(config.seeds)))
     start = time.perf_counter()

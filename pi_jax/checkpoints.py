@@ -24,8 +24,7 @@ import jax.numpy as jnp
 import orbax.checkpoint as ocp
 
 from pi_jax.config import Config, ConfigError
-
-CHECKPOINT_DIR = "checkpoints"
+from pi_jax.run_dir import CHECKPOINT_DIR
 
 
 class CheckpointError(ConfigError):

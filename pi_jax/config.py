@@ -28,6 +28,19 @@ TASKS = (
     "inverted_double_pendulum",
 )
 POLICIES = ("pi", "mlp", "scn", "linear", "nonlinear", "lstm")
+GENERALIZED_ONLY = frozenset({"swimmer"})
+"""Tasks that brax implements for the `generalized` backend only."""
+
+
+def task_backend(task: str, backend: str) -> str:
+    """The backend a task actually runs on: brax's swimmer supports `generalized` only."""
+    return "generalized" if task in GENERALIZED_ONLY else backend
+
+
+def as_run(config: "Config") -> "Config":
+    """The config as it will actually run and as its run directory records it."""
+    return config.replace(backend=task_backend(config.env, config.backend))
+
 BACKENDS = ("mjx", "generalized", "positional")
 ROLLOUT_BATCHING = ("map", "vmap")
 

@@ -29,15 +29,7 @@ from pi_jax import quiet  # noqa: F401  (before brax: drops known, harmless mess
 from brax import envs as brax_envs
 from flax import struct
 
-from pi_jax.config import BACKENDS, TASKS
-
-GENERALIZED_ONLY = frozenset({"swimmer"})
-"""Tasks that brax implements for the `generalized` backend only."""
-
-
-def resolve_backend(task: str, backend: str) -> str:
-    """The backend a task actually runs on: brax's swimmer supports `generalized` only."""
-    return "generalized" if task in GENERALIZED_ONLY else backend
+from pi_jax.config import BACKENDS, TASKS, task_backend
 
 
 @struct.dataclass
@@ -81,7 +73,7 @@ class Env:
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend {backend!r}; valid backends: {', '.join(BACKENDS)}")
         self.task = task
-        self.backend = resolve_backend(task, backend)
+        self.backend = task_backend(task, backend)
         self.episode_length = episode_length
         with warnings.catch_warnings():  # brax's notice that it is no longer maintained
             warnings.simplefilter("ignore", UserWarning)

@@ -22,12 +22,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from pi_jax import checkpoints, lstm_kernel, versions
-from pi_jax.config import Config
+from pi_jax.config import Config, as_run
 from pi_jax.devices import replicated, seed_devices, split_seeds
-from pi_jax.envs import Env, resolve_backend
+from pi_jax.envs import Env
 from pi_jax.networks import param_count
 from pi_jax.ppo.trainer import RECENT_EPISODES, PPOTrainer, TrainState
-from pi_jax.run_dir import RunWriter, read_metrics
+from pi_jax.run_dir import RunWriter, exclusive, read_metrics
 
 
 def seed_keys(num_seeds: int) -> jax.Array:
@@ -95,11 +95,6 @@ def build_program(config: Config) -> Program:
     devices = seed_devices(config.seeds)
     chunk = split_seeds(trainer.run_chunk, config.seeds, devices)
     return Program(trainer, init, chunk, devices)
-
-
-def resolve(config: Config) -> Config:
-    """The config as it will actually run (e.g. swimmer's backend)."""
-    return config.replace(backend=resolve_backend(config.env, config.backend))
 
 
 def final_rewards(state: TrainState) -> np.ndarray:
@@ -174,11 +169,16 @@ class Progress:
 
 
 class StopRequests:
-    """Turns SIGINT/SIGTERM into a request to stop after the current chunk.
+    """Turns SIGINT, SIGTERM and SIGUSR1/2 into a request to stop after the current chunk.
 
     The compiled chunk is left to finish (its input buffers are donated, so
-    abandoning it would lose the state); a second Ctrl-C stops at once.
+    abandoning it would lose the state); a second Ctrl-C stops at once. SIGUSR1/2
+    are what clusters send before a job's time runs out or it is preempted
+    (SLURM's `--signal`, submitit's USR2), and their default action would kill the
+    run without a checkpoint.
     """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2)
 
     def __init__(self):
         self.requested: str | None = None
@@ -197,7 +197,7 @@ class StopRequests:
         if threading.current_thread() is not threading.main_thread():
             yield self
             return
-        previous = {sig: signal.signal(sig, self._handle) for sig in (signal.SIGINT, signal.SIGTERM)}
+        previous = {sig: signal.signal(sig, self._handle) for sig in self.SIGNALS}
         try:
             yield self
         finally:
@@ -227,9 +227,16 @@ def train(
     checkpoints are moved to RUN_DIR/discarded_checkpoints/. `stop_after_updates` stops the run as an
     interrupt would, after that many updates in total (for tests and
     experiments). Returns the final TrainState (leading seed axis [S]) and the summary.
+    Refuses (ConfigError) a run directory that another process is training.
     """
-    config = resolve(config)
     run_dir = pathlib.Path(run_dir)
+    with exclusive(run_dir):
+        return _train(as_run(config), run_dir, resume=resume, from_update=from_update, progress=progress,
+                      tensorboard=tensorboard, stop_after_updates=stop_after_updates, log=log)
+
+
+def _train(config: Config, run_dir: pathlib.Path, *, resume: bool, from_update: int | None, progress: bool,
+           tensorboard: bool, stop_after_updates: int | None, log) -> tuple[TrainState, dict[str, Any]]:
     start = time.perf_counter()
     program = build_program(config)
     env = program.trainer.env

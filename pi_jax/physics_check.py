@@ -173,8 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", help="also write the results as JSON here")
     args = parser.parse_args(argv)
 
-    from pi_jax.config import TASKS
-    from pi_jax.envs import GENERALIZED_ONLY
+    from pi_jax.config import GENERALIZED_ONLY, TASKS
 
     try:
         settings = [int(s) for s in args.ls_iterations.split(",") if s.strip()]

@@ -4,11 +4,14 @@
     RUN_DIR/metrics.csv     one row per (update, seed), appended after every chunk
     RUN_DIR/summary.json    totals and the paper's Table-1 metrics, written at the end
     RUN_DIR/tensorboard/seed_<s>/   TensorBoard event files of the same curves
+    RUN_DIR/.lock           held (flock) by the process training the run, which it names
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import fcntl
 import json
 import math
 import os
@@ -42,6 +45,65 @@ def load_run_config(run_dir: str | pathlib.Path) -> Config:
     if not path.is_file():
         raise ConfigError(f"{str(run_dir)!r} is not a pi_jax run directory (no config.yaml)")
     return config_lib.load(path)
+
+
+LOCK_FILE = ".lock"
+CHECKPOINT_DIR = "checkpoints"
+
+
+def saved_updates(run_dir: str | pathlib.Path) -> list[int]:
+    """The updates with a finished checkpoint in RUN_DIR/checkpoints/, oldest first.
+
+    Orbax writes a checkpoint under a temporary name and renames it to the bare update
+    number when it is whole, so only those names count (whether each reads back whole
+    is `pi_jax.checkpoints.check_readable`'s question).
+    """
+    folder = pathlib.Path(run_dir) / CHECKPOINT_DIR
+    if not folder.is_dir():
+        return []
+    return sorted(int(p.name) for p in folder.iterdir() if p.is_dir() and p.name.isdigit())
+
+
+@contextlib.contextmanager
+def exclusive(run_dir: pathlib.Path):
+    """Holds RUN_DIR/.lock while the block runs: one process trains a run directory at a time.
+
+    The lock is the kernel's (flock), so it is released however the process ends,
+    SIGKILL included; the file keeps the pid of its last holder for `holder`.
+    """
+    run_dir.mkdir(parents=True, exist_ok=True)
+    with open(run_dir / LOCK_FILE, "a+") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            lock.seek(0)
+            pid = lock.read().strip() or "unknown"
+            raise ConfigError(f"run directory {str(run_dir)!r} is being trained by another process "
+                              f"(pid {pid}); wait for it or stop it first") from None
+        lock.truncate(0)
+        lock.write(f"{os.getpid()}\n")
+        lock.flush()
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def holder(run_dir: str | pathlib.Path) -> int | None:
+    """The pid of the process training `run_dir` now, or None when none is."""
+    path = pathlib.Path(run_dir) / LOCK_FILE
+    try:
+        lock = open(path)
+    except FileNotFoundError:
+        return None
+    with lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            text = lock.read().strip()
+            return int(text) if text.isdigit() else -1
+        fcntl.flock(lock, fcntl.LOCK_UN)
+        return None
 
 
 def default_run_dir(config: Config, timestamp: str) -> pathlib.Path:

@@ -1,0 +1,216 @@
+"""python -m pi_jax.sweep: cells are ordinary runs; the same command again skips, resumes or refuses.
+
+The runs go through submitit's local executor for real: each cell is a `train.py` and an
+`evaluate` subprocess of the tiny preset (the persistent XLA cache makes their compiles cheap
+after the first).
+"""
+
+import csv
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+
+from pi_jax import cli, config as config_lib
+from pi_jax.config import ConfigError
+from pi_jax.run_dir import exclusive, holder, read_metrics, saved_updates
+from pi_jax.sweep import load_sweep, main
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+
+def write_sweep(path: pathlib.Path, **spec) -> pathlib.Path:
+    path.write_text(yaml.safe_dump(spec, sort_keys=False))
+    return path
+
+
+def sweep(*args, timeout=900) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "pi_jax.sweep", *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def metric_rows(run_dir: pathlib.Path) -> list[tuple]:
+    """metrics.csv without its wall-clock column, as text (so equal means bitwise equal)."""
+    with open(run_dir / "metrics.csv", newline="") as f:
+        return [tuple(v for k, v in row.items() if k != "wall_seconds") for row in csv.DictReader(f)]
+
+
+# ------------------------------------------------------------------ sweep files, no training
+
+
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ({"out": "x", "grid": {"policy": ["pi"]}, "seed": 3}, "unknown key 'seed' in sweep file"),
+        ({"grid": {"policy": ["pi"]}}, "has no 'out'"),
+        ({"out": "x", "grid": {"polcy": ["pi"]}}, "unknown config key 'polcy' in the sweep grid"),
+        ({"out": "x", "grid": {"seeds": [1, 2]}}, "give seeds and steps at the top of the sweep file"),
+        ({"out": "x", "grid": {"policy": ["pi", "gru"]}}, "sweep cell {'policy': 'gru'}: unknown policy 'gru'"),
+        ({"out": "x", "grid": [{"policy": ["pi"]}, {"policy": ["pi", "mlp"]}]}, "lists cell 'hopper-pi' twice"),
+        ({"out": "x", "steps": "1e-3", "grid": {"policy": ["pi"]}}, "--steps expects a whole number"),
+    ],
+)
+def test_bad_sweep_files_exit_2_with_one_line(spec, message, tmp_path, capsys):
+    path = write_sweep(tmp_path / "bad.yaml", **spec)
+    with pytest.raises(SystemExit) as info:
+        main([str(path), "--dry-run"])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert err.count("\n") == 1
+
+
+def test_missing_sweep_file_names_the_known_ones(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["no_such_sweep", "--status"])
+    assert info.value.code == 2
+    assert "no such file (sweeps in configs/sweeps: " in capsys.readouterr().err
+
+
+def test_a_union_of_grids_names_every_varied_key_and_each_command_rebuilds_its_config(tmp_path):
+    path = write_sweep(
+        tmp_path / "ablations.yaml", base="paper", out=str(tmp_path / "out"), seeds=3, steps="1e5",
+        set={"num_envs": 64},
+        grid=[{"env": ["hopper"], "policy": ["linear", "lstm"]},
+              {"env": ["hopper"], "policy": ["pi"], "lstm_hidden_size": [128]},
+              {"env": ["swimmer"], "nonlinear_hidden_sizes": [[32, 32]]}],
+    )
+    cells = load_sweep(str(path)).cells
+    assert [c.name for c in cells] == [
+        "hopper-linear", "hopper-lstm", "hopper-pi-lstm_hidden_size=128", "swimmer-pi-nonlinear_hidden_sizes=32,32",
+    ]
+    for cell in cells:
+        assert cell.run_dir == tmp_path / "out" / cell.name
+        # what the cell runs is what train.py makes of the cell's command line
+        args = cli.build_parser().parse_args(cell.train_args())
+        assert config_lib.as_run(cli.resolve_config(args)) == cell.config
+        assert pathlib.Path(args.run_dir) == cell.run_dir
+    assert cells[2].config.lstm_hidden_size == 128 and cells[2].config.num_envs == 64
+    assert cells[3].config.backend == "generalized"  # as the run directory will record it
+    assert {c.config.seeds for c in cells} == {3} and {c.config.total_steps for c in cells} == {100_000}
+
+
+def test_the_shipped_sweeps_are_the_papers_table_and_ablations():
+    table = load_sweep("table1").cells
+    assert [c.name for c in table[:3]] == ["hopper-pi", "hopper-scn", "hopper-mlp"]
+    assert {c.config.env for c in table} == {
+        "ant", "halfcheetah", "hopper", "humanoid", "reacher", "swimmer", "walker2d"}
+    assert len(table) == 21
+    paper = config_lib.load("paper")
+    for cell in table:
+        assert cell.config.seeds == 5 and cell.config.total_steps == 2_000_000
+        assert cell.config.replace(env=paper.env, policy=paper.policy, backend=paper.backend) == paper
+    ablations = {c.name: c.config for c in load_sweep("ablations").cells}
+    assert {"hopper-linear", "hopper-nonlinear", "hopper-lstm", "hopper-pi-lstm_hidden_size=128",
+            "hopper-pi-lstm_layers=2"} <= set(ablations)
+    assert ablations["hopper-pi-lstm_layers=2"].lstm_layers == 2
+
+
+def test_the_run_lock_names_its_holder_and_is_released(tmp_path):
+    assert holder(tmp_path) is None
+    with exclusive(tmp_path):
+        assert holder(tmp_path) == os.getpid()
+        with pytest.raises(ConfigError, match=f"being trained by another process \\(pid {os.getpid()}\\)"):
+            with exclusive(tmp_path):
+                pass
+    assert holder(tmp_path) is None
+
+
+# ------------------------------------------------------------------ real runs, local executor
+
+
+@pytest.fixture(scope="module")
+def tiny_grid(tmp_path_factory):
+    """configs/sweeps/tiny.yaml (pi and mlp x checkpoint_every 1 and 2) run to the end once."""
+    out = tmp_path_factory.mktemp("sweep") / "tiny"
+    result = sweep("tiny", "--out", out)
+    return out, result
+
+
+def test_a_grid_runs_every_cell_to_a_complete_evaluated_run(tiny_grid):
+    out, result = tiny_grid
+    assert result.returncode == 0, result.stdout + result.stderr
+    cells = load_sweep("tiny", out=str(out)).cells
+    assert len(cells) == 4
+    for cell in cells:
+        run = cell.run_dir
+        assert {"config.yaml", "metrics.csv", "summary.json", "eval.json"} <= {p.name for p in run.iterdir()}
+        assert config_lib.load(run / "config.yaml") == cell.config
+        rows = read_metrics(run)
+        assert len(rows) == cell.config.num_updates * cell.config.seeds
+        assert saved_updates(run)[-1] == cell.config.num_updates
+    assert result.stdout.count(": completed") == 4
+    assert "4 completed" in result.stdout
+
+
+def test_the_same_command_again_runs_nothing_and_status_shows_each_cell(tiny_grid):
+    out, _ = tiny_grid
+    metrics = sorted(out.glob("*/metrics.csv"))
+    before = [p.stat().st_mtime_ns for p in metrics]
+    again = sweep("tiny", "--out", out)
+    assert again.returncode == 0, again.stderr
+    assert [p.stat().st_mtime_ns for p in metrics] == before
+    dry = sweep("tiny", "--out", out, "--dry-run")
+    assert "0 of 4 cells to run" in dry.stdout
+    status = sweep("tiny", "--out", out, "--status")
+    lines = status.stdout.splitlines()
+    assert lines[0].split() == ["cell", "state", "env", "steps/seed", "final", "reward", "eval"]
+    row = next(line for line in lines if line.startswith("inverted_pendulum-mlp-checkpoint_every=2"))
+    assert row.split()[1:3] == ["completed", "256/256"] and row.split()[-1] == "yes"
+
+
+def test_a_cell_that_holds_another_config_is_refused_before_anything_runs(tiny_grid, tmp_path):
+    out, _ = tiny_grid
+    changed = write_sweep(tmp_path / "changed.yaml", base="tiny", out=str(out), set={"learning_rate": 1e-3},
+                          grid={"policy": ["pi", "mlp"], "checkpoint_every": [1, 2]})
+    result = sweep(changed, "--dry-run")
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1
+    assert ("cell inverted_pendulum-pi-checkpoint_every=1: " in result.stderr
+            and "holds a run with learning_rate=0.0003, but the sweep asks for learning_rate=0.001" in result.stderr)
+
+
+def test_a_locked_run_directory_is_refused_by_train(tiny_grid, capsys):
+    out, _ = tiny_grid
+    run = out / "inverted_pendulum-pi-checkpoint_every=1"
+    with exclusive(run):
+        with pytest.raises(SystemExit) as info:
+            cli.main(["--resume", str(run), "--steps", "512", "--no-progress"])
+    assert info.value.code == 2
+    assert f"is being trained by another process (pid {os.getpid()})" in capsys.readouterr().err
+
+
+def test_a_cell_killed_with_sigkill_continues_from_its_checkpoint(tmp_path):
+    """SIGKILL leaves no chance to save: the next invocation resumes from the last checkpoint
+    and the run ends with the metrics of a run that was never stopped, row for row."""
+    spec = dict(base="tiny", steps=64 * 48, set={"checkpoint_every": 2}, grid={"policy": ["pi"]})
+    killed = write_sweep(tmp_path / "killed.yaml", out=str(tmp_path / "killed"), **spec)
+    whole = write_sweep(tmp_path / "whole.yaml", out=str(tmp_path / "whole"), **spec)
+    run = tmp_path / "killed" / "inverted_pendulum-pi"
+
+    first = subprocess.Popen([sys.executable, "-m", "pi_jax.sweep", str(killed)], cwd=ROOT,
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 600
+    while not saved_updates(run) and first.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+    pid = holder(run)
+    assert pid, "the cell finished or never started before it could be killed"
+    os.kill(pid, signal.SIGSTOP)  # freeze it at once, wherever it is, then kill it
+    os.kill(pid, signal.SIGKILL)
+    output, _ = first.communicate(timeout=120)
+    assert first.returncode == 1, output
+    assert "inverted_pendulum-pi: failed" in output
+    status = sweep(killed, "--status").stdout
+    assert "inverted_pendulum-pi  interrupted" in status
+
+    assert sweep(killed).returncode == 0
+    assert sweep(whole).returncode == 0
+    rows = metric_rows(run)
+    keys = [(row[0], row[2]) for row in rows]  # (update, seed)
+    assert len(keys) == len(set(keys)) == 48 * 2
+    assert rows == metric_rows(tmp_path / "whole" / "inverted_pendulum-pi")
