@@ -1,11 +1,14 @@
 """Learning curves and a Table-1 report from run directories.
 
-    python -m pi_jax.report RUN_DIR [RUN_DIR ...] [--out DIR]
+    python -m pi_jax.report RUN_DIR [RUN_DIR ...] [--out DIR] [--paper]
 
 writes DIR/learning_curves.png (one panel per env, one colour per policy: the
 mean over seeds as a line, +- one standard deviation over seeds as a band),
 DIR/table1.md and DIR/table1.csv (rows: tasks; columns: average and final reward
 per policy, mean +- std over seeds), and prints the table and any notes.
+`--paper` adds the paper's Table-1 values beside ours (pi_jax/data/paper_table1.csv)
+and counts, metric by metric, the tasks on which PI beats SCN and MLP in both.
+In the markdown table, PI's value is in bold where it beats every other policy shown.
 
 A seed's learning curve is its `episode_return` column of metrics.csv against
 `env_steps`, carried forward over updates in which no episode finished (so that
@@ -34,6 +37,17 @@ POLICY_COLOURS = {
 }
 TABLE_POLICIES = ("pi", "scn", "mlp")
 """The paper's Table-1 columns come first; other policies follow."""
+METRICS = {"average_reward": "average", "final_reward": "final"}
+PAPER_TABLE = pathlib.Path(__file__).resolve().parent / "data" / "paper_table1.csv"
+
+
+def paper_table() -> dict[tuple[str, str, str], float]:
+    """The paper's Table 1 as {(task, metric, policy): value}, metric "average_reward" or "final_reward"."""
+    names = {short: metric for metric, short in METRICS.items()}
+    with open(PAPER_TABLE, newline="") as f:
+        rows = csv.DictReader(line for line in f if not line.startswith("#"))
+        return {(row["task"], names[row["metric"]], policy): float(row[policy])
+                for row in rows for policy in TABLE_POLICIES}
 
 
 @dataclasses.dataclass
@@ -134,29 +148,90 @@ def mean_and_std(values: Sequence[float]) -> tuple[float, float, int]:
     return float(finite.mean()), float(finite.std()), int(finite.size)
 
 
-def table_rows(runs: Sequence[RunCurves]) -> tuple[list[str], list[list[str]]]:
-    """Header and rows of the Table-1 layout: task, then average and final reward per policy."""
+@dataclasses.dataclass
+class Table:
+    """The Table-1 layout: task, then average and final reward per policy (and the paper's)."""
+
+    header: list[str]
+    rows: list[list[str]]
+    bold: set[tuple[int, int]]
+    """(row, column) of the cells where PI beats every other policy of the table."""
+    notes: list[str]
+
+
+def seed_stats(runs: Sequence[RunCurves]) -> dict[tuple[str, str, str], tuple[float, float, int, int]]:
+    """{(env, metric, policy): (mean, std, seeds with a value, seeds)} over each run's seeds."""
+    return {(run.env, metric, run.policy): (*mean_and_std(list(getattr(run, metric).values())), len(run.seeds))
+            for run in runs for metric in METRICS}
+
+
+def table_rows(runs: Sequence[RunCurves], paper: bool = False) -> Table:
+    """Mean +- std over seeds of each run's average and final reward, one row per task."""
     policies = list(dict.fromkeys(p for p in (*TABLE_POLICIES, *POLICIES) if any(r.policy == p for r in runs)))
-    header = ["task"] + [f"average: {p}" for p in policies] + [f"final: {p}" for p in policies]
-    rows = []
-    for env in dict.fromkeys(r.env for r in runs):
-        by_policy = {r.policy: r for r in runs if r.env == env}
-        cells = [env]
-        for metric in ("average_reward", "final_reward"):
-            for p in policies:
-                run = by_policy.get(p)
-                if run is None:
-                    cells.append("")
-                    continue
-                mean, std, n = mean_and_std(list(getattr(run, metric).values()))
-                cells.append("" if n == 0 else f"{mean:.1f} ± {std:.1f}" + ("" if n == len(run.seeds) else f" ({n} seeds)"))
-        rows.append(cells)
-    return header, rows
+    stats = seed_stats(runs)
+    published = paper_table() if paper else {}
+    header, columns = ["task"], []
+    for metric, short in METRICS.items():
+        columns += [("ours", metric, p) for p in policies]
+        header += [f"{short}: {p}" for p in policies]
+        if paper:
+            columns += [("paper", metric, p) for p in TABLE_POLICIES]
+            header += [f"paper {short}: {p}" for p in TABLE_POLICIES]
+    rows, bold = [], set()
+    for i, env in enumerate(dict.fromkeys(r.env for r in runs)):
+        row = [env]
+        for source, metric, policy in columns:
+            if source == "paper":
+                value = published.get((env, metric, policy))
+                row.append("" if value is None else f"{value:g}")
+                continue
+            mean, std, n, seeds = stats.get((env, metric, policy), (math.nan, math.nan, 0, 0))
+            row.append("" if n == 0 else f"{mean:.1f} ± {std:.1f}" + ("" if n == seeds else f" ({n} seeds)"))
+            if policy == "pi" and n and beats_all(stats, env, metric, [p for p in policies if p != "pi"]):
+                bold.add((i, len(row) - 1))
+        rows.append(row)
+    notes = claim_notes(stats, published, [r.env for r in runs]) if "pi" in policies else []
+    return Table(header, rows, bold, notes)
 
 
-def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+def _mean(stats, env: str, metric: str, policy: str) -> float:
+    mean, _, n, _ = stats.get((env, metric, policy), (math.nan, math.nan, 0, 0))
+    return mean if n else math.nan
+
+
+def beats_all(stats, env: str, metric: str, others: Sequence[str]) -> bool:
+    """PI's mean above every other policy's that has a value (and there is at least one)."""
+    rivals = [_mean(stats, env, metric, p) for p in others]
+    rivals = [r for r in rivals if not math.isnan(r)]
+    return bool(rivals) and all(_mean(stats, env, metric, "pi") > r for r in rivals)
+
+
+def claim_notes(stats, published, envs: Sequence[str]) -> list[str]:
+    """Per metric and rival: the tasks where PI's mean is higher, ours against the paper's."""
+    notes = []
+    for metric, short in METRICS.items():
+        parts = []
+        for rival in ("scn", "mlp"):
+            tasks = [e for e in dict.fromkeys(envs)
+                     if not math.isnan(_mean(stats, e, metric, "pi")) and not math.isnan(_mean(stats, e, metric, rival))]
+            if not tasks:
+                continue
+            ours = sum(_mean(stats, e, metric, "pi") > _mean(stats, e, metric, rival) for e in tasks)
+            part = f"PI > {rival.upper()} on {ours} of {len(tasks)} tasks"
+            theirs = [e for e in tasks if (e, metric, rival) in published and (e, metric, "pi") in published]
+            if theirs:
+                won = sum(published[(e, metric, "pi")] > published[(e, metric, rival)] for e in theirs)
+                part += f" (the paper: {won} of {len(theirs)})"
+            parts.append(part)
+        if parts:
+            notes.append(f"{short} reward: " + "; ".join(parts))
+    return notes
+
+
+def markdown_table(header: list[str], rows: list[list[str]], bold: set[tuple[int, int]] = frozenset()) -> str:
     lines = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
-    lines += ["| " + " | ".join(cell or "–" for cell in row) + " |" for row in rows]
+    lines += ["| " + " | ".join(f"**{cell}**" if (i, j) in bold else (cell or "–") for j, cell in enumerate(row)) + " |"
+              for i, row in enumerate(rows)]
     return "\n".join(lines) + "\n"
 
 
@@ -200,8 +275,10 @@ def _steps_label(x: float, _position=None) -> str:
     return f"{x:g}"
 
 
-def write_report(run_dirs: Sequence[str | pathlib.Path], out_dir: str | pathlib.Path) -> dict[str, Any]:
-    """Writes the PNG, table1.md and table1.csv to `out_dir`; returns paths, table and notes."""
+def write_report(run_dirs: Sequence[str | pathlib.Path], out_dir: str | pathlib.Path,
+                 paper: bool = False) -> dict[str, Any]:
+    """Writes the PNG, table1.md and table1.csv to `out_dir`; returns paths, table and notes
+    (`claims`: PI against SCN and MLP, task by task, beside the paper's with `paper`)."""
     runs = [load_run(d) for d in run_dirs]
     notes = [n for r in runs for n in r.notes] + version_notes(runs)
     for env in dict.fromkeys(r.env for r in runs):
@@ -211,25 +288,32 @@ def write_report(run_dirs: Sequence[str | pathlib.Path], out_dir: str | pathlib.
                          "each curve ends where its run does, and average rewards cover different spans")
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    header, rows = table_rows(runs)
-    (out_dir / "table1.md").write_text(markdown_table(header, rows) + "".join(f"\nNote: {n}\n" for n in notes))
+    table = table_rows(runs, paper)
+    (out_dir / "table1.md").write_text(
+        markdown_table(table.header, table.rows, table.bold)
+        + "".join(f"\n{claim}\n" for claim in table.notes) + "".join(f"\nNote: {n}\n" for n in notes)
+    )
     with open(out_dir / "table1.csv", "w", newline="") as f:
-        csv.writer(f).writerows([header, *rows])
+        csv.writer(f).writerows([table.header, *table.rows])
     plot_learning_curves(runs, out_dir / "learning_curves.png")
     return {"png": out_dir / "learning_curves.png", "markdown": out_dir / "table1.md",
-            "csv": out_dir / "table1.csv", "header": header, "rows": rows, "notes": notes}
+            "csv": out_dir / "table1.csv", "header": table.header, "rows": table.rows, "bold": table.bold,
+            "claims": table.notes, "notes": notes}
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m pi_jax.report", description=__doc__.splitlines()[0])
     parser.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
     parser.add_argument("--out", default="report", help="output folder (default: ./report)")
+    parser.add_argument("--paper", action="store_true", help="add the paper's Table-1 values beside ours")
     args = parser.parse_args(argv)
     try:
-        result = write_report(args.run_dirs, args.out)
+        result = write_report(args.run_dirs, args.out, paper=args.paper)
     except ConfigError as error:
         parser.exit(2, f"{parser.prog}: error: {error}\n")
-    print(markdown_table(result["header"], result["rows"]), end="")
+    print(markdown_table(result["header"], result["rows"], result["bold"]), end="")
+    for claim in result["claims"]:
+        print(claim)
     for note in result["notes"]:
         print(f"note: {note}")
     print(f"written: {result['png']}, {result['markdown']}, {result['csv']}")

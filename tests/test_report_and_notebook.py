@@ -52,6 +52,40 @@ def test_report_of_two_runs(tiny_run, tmp_path):
         assert list(csv.reader(f))[1] == row
 
 
+def relabelled(run_dir, out, env, policy, final_rewards):
+    """A copy of a run as another task and policy, with the given final reward per seed."""
+    shutil.copytree(run_dir, out, ignore=shutil.ignore_patterns("checkpoints", "tensorboard"))
+    text = (out / "config.yaml").read_text()
+    (out / "config.yaml").write_text(text.replace("env: inverted_pendulum", f"env: {env}").replace("policy: pi", f"policy: {policy}"))
+    summary = json.loads((out / "summary.json").read_text())
+    for seed, value in zip(("1", "2"), final_rewards):
+        summary["per_seed"][seed]["final_reward"] = value
+    (out / "summary.json").write_text(json.dumps(summary))
+    return out
+
+
+def test_report_beside_the_paper_marks_where_pi_beats_both(tiny_run, tmp_path):
+    finals = {"pi": (3000, 2000), "scn": (2000, 2000), "mlp": (1000, 1500)}
+    runs = [relabelled(tiny_run[0], tmp_path / p, "hopper", p, v) for p, v in finals.items()]
+    result = write_report(runs, tmp_path / "out", paper=True)
+    assert result["header"] == [
+        "task", "average: pi", "average: scn", "average: mlp",
+        "paper average: pi", "paper average: scn", "paper average: mlp",
+        "final: pi", "final: scn", "final: mlp", "paper final: pi", "paper final: scn", "paper final: mlp",
+    ]
+    (row,) = result["rows"]
+    assert row[0] == "hopper" and row[4:7] == ["1961", "1854", "1646"] and row[10:13] == ["2274", "2272", "1449"]
+    assert row[7:10] == ["2500.0 ± 500.0", "2000.0 ± 0.0", "1250.0 ± 250.0"]
+    # the average rewards are equal (the same metrics), so PI beats both on the final reward only
+    assert result["bold"] == {(0, 7)}
+    assert "| **2500.0 ± 500.0** |" in result["markdown"].read_text()
+    assert result["claims"] == [
+        "average reward: PI > SCN on 0 of 1 tasks (the paper: 1 of 1); PI > MLP on 0 of 1 tasks (the paper: 1 of 1)",
+        "final reward: PI > SCN on 1 of 1 tasks (the paper: 1 of 1); PI > MLP on 1 of 1 tasks (the paper: 1 of 1)",
+    ]
+    assert write_report(runs, tmp_path / "plain")["header"][4] == "final: pi"
+
+
 def test_report_notes_runs_made_with_different_library_versions(tiny_run, tmp_path):
     from pi_jax import versions
 
