@@ -32,6 +32,7 @@ import itertools
 import json
 import math
 import pathlib
+import shlex
 import shutil
 import signal
 import subprocess
@@ -291,8 +292,6 @@ def commands(cell: Cell, step: str) -> list[list[str]]:
 
 def shown(command: Sequence[str]) -> str:
     """A command as a person would type it from the repository's root."""
-    import shlex
-
     if list(command[:3]) == PYTHON_TRAIN:
         command = ["python", "train.py", *command[3:]]
     elif list(command[:3]) == PYTHON_EVALUATE:
@@ -330,16 +329,23 @@ class CellJob:
         for command in commands(self.cell, step):
             print(f"pi_jax.sweep: {shown(command)}", flush=True)
             code = self._run(command)
-            if code == 1 and command[:3] == PYTHON_TRAIN and cell_status(self.cell).state == "diverged":
-                return "diverged"
+            state = cell_status(self.cell).state
+            if command[:3] == PYTHON_TRAIN and state == "diverged":
+                return state
             if code != 0:
                 raise RuntimeError(f"cell {self.cell.name}: {shown(command)} exited with {code}")
-        return cell_status(self.cell).state
+            if state != "completed":  # stopped by a signal: it saved, and the next run continues it
+                raise RuntimeError(f"cell {self.cell.name}: {shown(command)} stopped before the end ({state})")
+        return "completed"
 
     def _run(self, command: list[str]) -> int:
         self._child = subprocess.Popen(command)
         try:
-            return self._child.wait()
+            # Polled rather than a blocking wait(): `checkpoint` runs in a signal handler on this
+            # thread, and its own wait() would find a blocking one's lock held.
+            while (code := self._child.poll()) is None:
+                time.sleep(0.5)
+            return code
         except KeyboardInterrupt:  # cancelled: let the run save its checkpoint first
             self._stop_child()
             raise
@@ -356,9 +362,14 @@ class CellJob:
                 pass
 
     def checkpoint(self):
-        """Called by submitit on a time limit or preemption warning, before it requeues the job."""
+        """Called by submitit on a time limit or preemption warning, before it requeues the job.
+
+        The warning may come more than once (SLURM signals every step of the job); the job is
+        about to end, so later ones are ignored rather than handled inside this one.
+        """
         import submitit
 
+        signal.signal(submitit.JobEnvironment._usr_sig(), signal.SIG_IGN)
         self._stop_child()
         return submitit.helpers.DelayedSubmission(CellJob(self.cell))
 
@@ -441,10 +452,10 @@ def _outcome(cell: Cell, job) -> str:
     reward = "" if math.isnan(status.final_reward) else f", final reward {status.final_reward:.1f}"
     try:
         job.result()
-    except Exception as error:  # the job's own error, with its log
-        last = str(error).strip().splitlines()
-        reason = next((line for line in reversed(last) if "exited with" in line), last[-1] if last else "failed")
-        return f"failed ({reason.strip()}); {status.state}{reward}; log: {job.paths.stdout}"
+    except Exception as error:  # submitit's error holds the job's traceback; its last line says why
+        lines = [line for line in str(error).splitlines() if line.strip()] or ["unknown error"]
+        reason = lines[-1].strip().removeprefix("RuntimeError: ")
+        return f"failed ({reason}); {status.state}{reward}; log: {job.paths.stdout}"
     return f"{status.state}{reward}"
 
 
@@ -512,8 +523,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.executor == "slurm":
         with executor.batch():
             jobs = [executor.submit(CellJob(cell)) for cell, _ in todo]
+        again = shlex.join(["python", "-m", "pi_jax.sweep", args.sweep, *(["--out", args.out] if args.out else [])])
         print(f"pi_jax.sweep: submitted {len(jobs)} cells as SLURM job array {jobs[0].job_id.split('_')[0]} "
-              f"({parallel} at a time); follow with: python -m pi_jax.sweep {args.sweep} --status")
+              f"({parallel} at a time); follow them with: {again} --status")
         return 0
     previous = signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops the sweep as Ctrl-C does
     try:
