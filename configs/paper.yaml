@@ -1,4 +1,4 @@
-# The paper's PPO setup (../shared/PAPER.md), the default of train.py.
+# The paper's PPO setup (docs/paper.md), the default of train.py.
 # 2048 samples per update and seed = 32 envs x 64 steps; 32 minibatches of one
 # whole 64-step environment sequence each (64 samples), 10 epochs.
 env: hopper
