@@ -11,8 +11,8 @@ Measures, in one run on one machine:
   3. the trainer's compile time;
   4. peak resident memory.
 Every timing is the fastest of three calls of a compiled function after two untimed ones (MJX
->= 3.3.3 may compile a function a second time when fed its own output); this machine is shared
-and single calls vary by up to 30%. It prints each figure and writes them as JSON.
+>= 3.3.3 may compile a function a second time when fed its own output), because single calls
+vary from run to run on a shared machine. It prints each figure and writes them as JSON.
 On a GPU, give a larger batch with `--envs-per-seed N` and `--set rollout_batching=vmap`.
 This is a benchmark, not a test: nothing asserts a speed.
 """

@@ -47,9 +47,9 @@ def split_seeds(fn: Callable, num_seeds: int, devices: list, donate: bool = True
     inputs and outputs are replicated on all devices.
 
     Each device takes its rows of the replicated input and all-gathers the
-    outputs inside the `shard_map`. (Padding and slicing outside it made the
-    partitioner emit about 3,000 more fusions for the trainer's ~300 state
-    leaves: 42 s of compile instead of 31 s.)
+    outputs inside the `shard_map`: padding and slicing outside it would make
+    the partitioner emit thousands of small fusions for the trainer's ~300
+    state leaves, and compile much longer (docs/performance.md).
     """
     per_device = -(-num_seeds // len(devices))
 

@@ -106,9 +106,8 @@ class Env:
     def observation_size(self) -> int:
         """Length of an observation, read from the shapes of a traced reset.
 
-        brax's own `observation_size` runs a whole reset eagerly, op by op: the
-        first call took 24 s and 1.3 GB on hopper, each later one 1.4 s and 8 MB
-        more (the memory creep of checkpointed runs, which record this size).
+        brax's own `observation_size` runs a whole reset eagerly, op by op, which
+        costs seconds and leaks memory on every call (checkpoints record this size).
         """
         reset = jax.eval_shape(self._brax_reset, jax.random.PRNGKey(0))
         return int(reset.obs.shape[-1])

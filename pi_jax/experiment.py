@@ -38,14 +38,11 @@ def seed_keys(num_seeds: int) -> jax.Array:
 INIT_COMPILER_OPTIONS = {"xla_backend_optimization_level": 1}
 """How the init program is compiled: it runs once per run, so less optimisation is enough.
 
-On hopper, 5 seeds, its compile falls from 14 s to 9 s. It computes the same
-parameters, positions and velocities bit for bit; only quantities derived from
-those round differently (hopper: brax's body velocities `xd.vel`, by 2e-9), and
-MJX's step recomputes them rather than reading them. A 1M-step hopper run gives
-the same metrics to the last bit, and `tests/test_trainer.py` compares the
-state after one chunk. (Level 0 halves the compile, but rounds the initial
-parameters differently, by up to 5e-6, which starts a different sample of
-every seed's run.)
+It computes the same parameters, positions and velocities bit for bit; only
+quantities derived from those round differently (brax's body velocities), and
+MJX's step recomputes them rather than reading them, so training is unchanged
+(`tests/test_trainer.py` compares the state after one chunk). Level 0 would
+round the initial parameters differently. Timings: docs/performance.md.
 """
 
 

@@ -275,8 +275,8 @@ class PPOTrainer:
         `config.rollout_batching` says (one vmapped physics batch, or one seed
         after another), learning always vmaps them. `num_updates` is a traced
         scalar: the updates are a `fori_loop` to it, so the last, partial chunk
-        of a run uses the same compiled program and computes only its updates.
-        (A `lax.cond` per slot did the same, but made each update 0.3 to 0.4 s slower.)
+        of a run uses the same compiled program and computes only its updates
+        (a `lax.cond` per slot would too, but slows every update down).
         Returns (states, metrics [S, updates_per_chunk]); skipped slots' metrics are 0.
         """
         @jax.jit  # traced once: `eval_shape` below and the loop body share the trace
