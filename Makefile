@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 LOCK := requirements.lock
 
-.PHONY: setup train test lock clean
+.PHONY: setup train test test-fast lint lock clean
 
 $(BIN)/.installed: pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +21,15 @@ train: setup
 
 test: setup
 	$(BIN)/python -m pytest -q
+
+# The edit loop: every test that neither compiles MJX nor starts a subprocess (seconds).
+test-fast: setup
+	$(BIN)/python -m pytest -q -m "not slow"
+
+# ruff's linter and formatter, configured in pyproject.toml (`ruff format .` fixes the format).
+lint: setup
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 
 # Re-resolve the lock from pyproject.toml's ranges (the latest versions they allow,
 # for every platform and Python >= 3.11). Needs uv (`pip install uv`).

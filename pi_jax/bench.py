@@ -88,9 +88,13 @@ def trainer_throughput(config, updates: int) -> dict:
     seconds, state = best_time(lambda s, n: chunk(s, n)[0], state, jnp.int32(updates))
     steps = updates * config.steps_per_update * config.seeds
     acting, learning = update_phases(program, state)
-    return {"env_steps_per_second": steps / seconds, "compile_seconds": compile_seconds,
-            "seconds_per_update": seconds / updates,
-            "acting_seconds_per_update": acting, "learning_seconds_per_update": learning}
+    return {
+        "env_steps_per_second": steps / seconds,
+        "compile_seconds": compile_seconds,
+        "seconds_per_update": seconds / updates,
+        "acting_seconds_per_update": acting,
+        "learning_seconds_per_update": learning,
+    }
 
 
 def update_phases(program, state) -> tuple[float, float]:
@@ -119,8 +123,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--updates", type=int, default=8, help="updates per timed trainer call")
     parser.add_argument("--envs-per-seed", type=int, help="override num_envs (e.g. larger on a GPU)")
     parser.add_argument("--config", default="paper", help="base config (file or preset)")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="override any config key, as in train.py (repeatable)")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override any config key, as in train.py (repeatable)",
+    )
     parser.add_argument("--physics-steps", type=int, default=64, help="steps per timed physics call")
     parser.add_argument("--groups", default="", help="comma-separated group sizes to try (default: divisors)")
     parser.add_argument("--out", default="bench.json")
@@ -142,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from pi_jax.devices import seed_devices
     from pi_jax.envs import Env
-    from pi_jax.experiment import peak_memory_mb
+    from pi_jax.resources import peak_memory_mb
 
     env = Env.from_config(config)
     total = config.seeds * config.num_envs
@@ -150,11 +159,15 @@ def main(argv: list[str] | None = None) -> int:
     sizes = [int(g) for g in args.groups.split(",") if g] or [g for g in (16, 32, 64, 128) if total % g == 0]
     candidates = {  # name -> (groups, group size, devices); every layout steps the same `total` envs
         layout_name(total // g, g, d): (total // g, g, d)
-        for d in sorted({1, devices}) for g in [total, *sizes] if (total // g) % d == 0
+        for d in sorted({1, devices})
+        for g in [total, *sizes]
+        if (total // g) % d == 0
     }
     trainer_spec = (  # (groups, group size, devices) of the trainer's own acting
-        (1, total, 1) if config.rollout_batching == "vmap" and devices == 1
-        else (config.seeds, config.num_envs, devices) if config.rollout_batching == "map"
+        (1, total, 1)
+        if config.rollout_batching == "vmap" and devices == 1
+        else (config.seeds, config.num_envs, devices)
+        if config.rollout_batching == "map"
         else None  # vmapped seeds on several devices: no physics-only counterpart here
     )
     trainer_layout = layout_name(*trainer_spec) if trainer_spec else None
@@ -167,23 +180,34 @@ def main(argv: list[str] | None = None) -> int:
     trainer = trainer_throughput(config, args.updates)
     best_layout = max(layouts, key=layouts.get)
     result = {
-        "env": config.env, "policy": config.policy, "seeds": config.seeds, "envs_per_seed": config.num_envs,
-        "backend": env.backend, "ls_iterations": int(env.brax_env.sys.opt.ls_iterations),
+        "env": config.env,
+        "policy": config.policy,
+        "seeds": config.seeds,
+        "envs_per_seed": config.num_envs,
+        "backend": env.backend,
+        "ls_iterations": int(env.brax_env.sys.opt.ls_iterations),
         "physics_env_steps_per_second": layouts,
-        "rollout_batching": config.rollout_batching, "devices": devices,
+        "rollout_batching": config.rollout_batching,
+        "devices": devices,
         "trainer_layout": trainer_layout,
         "best_physics_layout": best_layout,
         "trainer": trainer,
         "trainer_vs_best_physics": trainer["env_steps_per_second"] / layouts[best_layout],
         "trainer_vs_physics_at_trainer_layout": trainer["env_steps_per_second"]
-        / layouts.get(trainer_layout, float("nan")) if trainer_layout else None,
+        / layouts.get(trainer_layout, float("nan"))
+        if trainer_layout
+        else None,
         "peak_memory_mb": peak_memory_mb(),
     }
-    print(f"trainer: one update of all seeds takes {trainer['seconds_per_update']:.2f} s; acting alone "
-          f"{trainer['acting_seconds_per_update']:.2f} s, learning alone {trainer['learning_seconds_per_update']:.2f} s")
-    print(f"trainer: {trainer['env_steps_per_second']:,.0f} env steps/s, compile {trainer['compile_seconds']:.0f} s; "
-          f"{result['trainer_vs_best_physics']:.0%} of the best physics-only layout ({best_layout}); "
-          f"peak memory {result['peak_memory_mb']:,.0f} MB")
+    print(
+        f"trainer: one update of all seeds takes {trainer['seconds_per_update']:.2f} s; acting alone "
+        f"{trainer['acting_seconds_per_update']:.2f} s, learning alone {trainer['learning_seconds_per_update']:.2f} s"
+    )
+    print(
+        f"trainer: {trainer['env_steps_per_second']:,.0f} env steps/s, compile {trainer['compile_seconds']:.0f} s; "
+        f"{result['trainer_vs_best_physics']:.0%} of the best physics-only layout ({best_layout}); "
+        f"peak memory {result['peak_memory_mb']:,.0f} MB"
+    )
     with open(args.out, "w") as f:
         json.dump(result, f, indent=2)
     print(f"written to {args.out}")

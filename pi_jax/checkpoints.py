@@ -120,15 +120,22 @@ def resolve_step(mngr: ocp.CheckpointManager, step: int | None) -> int:
     if step is None:
         return max(steps)
     if step not in steps:
-        raise CheckpointError(f"no checkpoint for update {step} in {where}; saved: {', '.join(map(str, sorted(steps)))}")
+        raise CheckpointError(
+            f"no checkpoint for update {step} in {where}; saved: {', '.join(map(str, sorted(steps)))}"
+        )
     return step
 
 
 def check_readable(mngr: ocp.CheckpointManager, step: int) -> dict[str, Any]:
     """Reads every item of checkpoint `step` back (as saved, without a target) and returns
     its meta; CheckpointError if one is missing or damaged."""
-    return _restore(mngr, step, train_state=ocp.args.StandardRestore(), policy=ocp.args.StandardRestore(),
-                    meta=ocp.args.JsonRestore())["meta"]
+    return _restore(
+        mngr,
+        step,
+        train_state=ocp.args.StandardRestore(),
+        policy=ocp.args.StandardRestore(),
+        meta=ocp.args.JsonRestore(),
+    )["meta"]
 
 
 def readable(mngr: ocp.CheckpointManager, step: int) -> bool:

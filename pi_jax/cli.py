@@ -24,24 +24,33 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--policy", help=f"policy: {', '.join(config_lib.POLICIES)} (default: from the config)")
     parser.add_argument("--seeds", type=int, help="train seeds 1..N together (default: from the config)")
     parser.add_argument(
-        "--steps", metavar="N",
+        "--steps",
+        metavar="N",
         help="env steps per seed: 2000000, 2_000_000 or 2e6 (default: from the config)",
     )
     parser.add_argument(
-        "--config", help="a YAML file, or the name of a preset in configs/ (default: paper)",
+        "--config",
+        help="a YAML file, or the name of a preset in configs/ (default: paper)",
     )
     parser.add_argument(
-        "--resume", metavar="RUN_DIR",
+        "--resume",
+        metavar="RUN_DIR",
         help="continue RUN_DIR from its latest checkpoint (its saved config; --steps may extend it)",
     )
     parser.add_argument(
-        "--from-update", type=int, metavar="N",
+        "--from-update",
+        type=int,
+        metavar="N",
         help="with --resume: continue from the checkpoint of update N instead of the latest "
         "(metrics after N are dropped, newer checkpoints moved to RUN_DIR/discarded_checkpoints/)",
     )
     parser.add_argument("--run-dir", help="where to write the run (default: runs/<env>-<policy>-<time>/)")
     parser.add_argument(
-        "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="override one config key (repeatable), e.g. --set num_envs=64",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -120,8 +129,9 @@ def check_resumable(run_dir: pathlib.Path, config: config_lib.Config, from_updat
         except checkpoints.CheckpointError as error:
             older = checkpoints.newest_readable(mngr, before=step)
             hint = (
-                "and no older checkpoint can be read" if older is None else
-                f"the newest readable checkpoint is update {older}: "
+                "and no older checkpoint can be read"
+                if older is None
+                else f"the newest readable checkpoint is update {older}: "
                 f"continue from it with --resume {run_dir} --from-update {older}"
             )
             raise ConfigError(f"{error}; {hint}") from None
@@ -174,8 +184,9 @@ def main(argv: list[str] | None = None) -> int:
 
         requested()  # a bad PI_JAX_LSTM_KERNEL is refused here, before anything compiles
 
-        _, summary = train(config, run_dir, resume=bool(args.resume), from_update=args.from_update,
-                           progress=not args.no_progress)
+        _, summary = train(
+            config, run_dir, resume=bool(args.resume), from_update=args.from_update, progress=not args.no_progress
+        )
     except ConfigError as error:  # bad input, or a checkpoint that cannot be read
         parser.exit(2, f"train.py: error: {error}\n")
     return 1 if summary["status"] == "diverged" else 0

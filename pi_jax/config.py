@@ -10,7 +10,8 @@ from __future__ import annotations
 import dataclasses
 import pathlib
 import typing
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import yaml
 
@@ -37,9 +38,10 @@ def task_backend(task: str, backend: str) -> str:
     return "generalized" if task in GENERALIZED_ONLY else backend
 
 
-def as_run(config: "Config") -> "Config":
+def as_run(config: Config) -> Config:
     """The config as it will actually run and as its run directory records it."""
     return config.replace(backend=task_backend(config.env, config.backend))
+
 
 BACKENDS = ("mjx", "generalized", "positional")
 ROLLOUT_BATCHING = ("map", "vmap")
@@ -152,7 +154,7 @@ class Config:
     def envs_per_minibatch(self) -> int:
         return self.num_envs // self.num_minibatches
 
-    def replace(self, **changes: Any) -> "Config":
+    def replace(self, **changes: Any) -> Config:
         return validated(dataclasses.replace(self, **changes))
 
     def to_dict(self) -> dict[str, Any]:
@@ -189,9 +191,7 @@ def _coerce(name: str, value: Any) -> Any:
     elif typing.get_origin(hint) is tuple:
         if isinstance(value, int) and not isinstance(value, bool):
             value = [value]
-        if isinstance(value, (list, tuple)) and all(
-            isinstance(v, int) and not isinstance(v, bool) for v in value
-        ):
+        if isinstance(value, (list, tuple)) and all(isinstance(v, int) and not isinstance(v, bool) for v in value):
             return tuple(value)
     raise ConfigError(f"config key {name!r} expects {_type_name(hint)}, got {value!r}")
 
@@ -211,9 +211,7 @@ def from_dict(values: Mapping[str, Any], base: Config | None = None) -> Config:
     """Builds a validated Config from `base` (default: field defaults) and `values`."""
     unknown = sorted(set(values) - set(FIELDS))
     if unknown:
-        raise ConfigError(
-            f"unknown config key {unknown[0]!r}; valid keys: {', '.join(FIELDS)}"
-        )
+        raise ConfigError(f"unknown config key {unknown[0]!r}; valid keys: {', '.join(FIELDS)}")
     changes = {k: _coerce(k, v) for k, v in values.items()}
     return validated(dataclasses.replace(base or Config(), **changes))
 
@@ -270,10 +268,20 @@ def validated(config: Config) -> Config:
         f"unknown rollout_batching {c.rollout_batching!r}; valid: {', '.join(ROLLOUT_BATCHING)}",
     )
     for name in (
-        "seeds", "total_steps", "num_envs", "rollout_length", "num_epochs",
-        "num_minibatches", "updates_per_chunk", "episode_length",
-        "checkpoint_every", "keep_checkpoints",
-        "lstm_hidden_size", "lstm_layers", "lstm_head_size", "max_ls_iterations",
+        "seeds",
+        "total_steps",
+        "num_envs",
+        "rollout_length",
+        "num_epochs",
+        "num_minibatches",
+        "updates_per_chunk",
+        "episode_length",
+        "checkpoint_every",
+        "keep_checkpoints",
+        "lstm_hidden_size",
+        "lstm_layers",
+        "lstm_head_size",
+        "max_ls_iterations",
     ):
         _check(getattr(c, name) >= 1, f"{name} must be at least 1, got {getattr(c, name)}")
     _check(

@@ -15,7 +15,7 @@ so the driver, checkpoints and evaluation never see the split.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -61,11 +61,16 @@ def split_seeds(fn: Callable, num_seeds: int, devices: list, donate: bool = True
 
     mesh = _seed_mesh(devices)
     run = jax.shard_map(
-        own_seeds, mesh=mesh, in_specs=PartitionSpec(), out_specs=PartitionSpec(),
+        own_seeds,
+        mesh=mesh,
+        in_specs=PartitionSpec(),
+        out_specs=PartitionSpec(),
         check_vma=False,  # MJX's solver has loops whose carry types vary across devices
     )
     sharding = NamedSharding(mesh, PartitionSpec())
     return jax.jit(
         lambda states, *args: run(states, args),
-        in_shardings=sharding, out_shardings=sharding, donate_argnums=0 if donate else (),
+        in_shardings=sharding,
+        out_shardings=sharding,
+        donate_argnums=0 if donate else (),
     )

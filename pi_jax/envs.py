@@ -25,7 +25,10 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+
 from pi_jax import quiet  # noqa: F401  (before brax: drops known, harmless messages)
+
+# isort: split
 from brax import envs as brax_envs
 from flax import struct
 
@@ -60,12 +63,20 @@ class StepInfo(NamedTuple):
     final_obs: jax.Array
     """float32 [obs]: the observation reached by this step, before any reset."""
 
+    @property
+    def done(self) -> jax.Array:
+        """bool []: the episode ended at this step (terminated or truncated)."""
+        return jnp.logical_or(self.terminated, self.truncated)
+
 
 class Env:
     """One brax task with episode time limit and automatic reset; pure methods."""
 
     def __init__(
-        self, task: str, backend: str = "mjx", episode_length: int = 1000,
+        self,
+        task: str,
+        backend: str = "mjx",
+        episode_length: int = 1000,
         max_ls_iterations: int | None = None,
     ):
         if task not in TASKS:
@@ -89,7 +100,7 @@ class Env:
         self._brax_reset = jax.jit(lambda key: self._env.reset(key))
 
     @classmethod
-    def from_config(cls, config) -> "Env":
+    def from_config(cls, config) -> Env:
         """The environment a `Config` trains on (task, backend, time limit, solver setting)."""
         return cls(config.env, config.backend, config.episode_length, config.max_ls_iterations)
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import functools
 import json
-import pathlib
 import sys
 from typing import Any
 
@@ -26,24 +25,22 @@ def episode_returns(env, module, config, tree, weights, key, episodes: int, dete
     import jax
     import jax.numpy as jnp
 
-    from pi_jax.policy import weighted_mean
+    from pi_jax.acting import normalize_observations, policy_mean, step_envs, weighted_mean
     from pi_jax.ppo.losses import gaussian
-    from pi_jax.ppo.trainer import normalize_observations
 
     reset_key, act_key = jax.random.split(key)
     state = jax.vmap(env.reset)(jax.random.split(reset_key, episodes))
     params, obs_stats = tree["params"], tree["obs_stats"]
+    apply = functools.partial(weighted_mean, module, weights=weights)
 
     def step(carry, step_key):
         env_state, policy_carry, alive, total, first = carry
         obs = normalize_observations(env_state.obs, obs_stats, config.normalize_observations)
-        starts = jnp.full((1, episodes), first)
-        policy_carry, mean = weighted_mean(module, params["policy"], policy_carry, obs[None], starts, weights)
-        mean = mean[0]
+        policy_carry, mean = policy_mean(apply, params["policy"], policy_carry, obs, jnp.full((episodes,), first))
         action = mean if deterministic else gaussian(mean, params["log_std"]).sample(step_key)
-        env_state, info = jax.vmap(env.step)(env_state, jnp.clip(action, -1.0, 1.0))
+        env_state, info = step_envs(env, env_state, action)
         total = total + jnp.where(alive, info.reward, 0.0)
-        alive = alive & ~(info.terminated | info.truncated)
+        alive = alive & ~info.done
         return (env_state, policy_carry, alive, total, False), None
 
     init = (state, module.initial_carry((episodes,)), jnp.ones(episodes, bool), jnp.zeros(episodes), True)
@@ -60,14 +57,18 @@ def build_evaluator(config, action_size: int, episodes: int, deterministic: bool
 
     env = Env.from_config(config)
     module = make_policy(config, action_size)
-    one_seed = functools.partial(
-        episode_returns, env, module, config, episodes=episodes, deterministic=deterministic
-    )
+    one_seed = functools.partial(episode_returns, env, module, config, episodes=episodes, deterministic=deterministic)
     return jax.jit(jax.vmap(one_seed, in_axes=(0, None, 0)))
 
 
-def evaluate(run_dir, episodes: int = 10, branch: str = "all", seed: int | None = None,
-             deterministic: bool = True, step: int | None = None) -> dict[str, Any]:
+def evaluate(
+    run_dir,
+    episodes: int = 10,
+    branch: str = "all",
+    seed: int | None = None,
+    deterministic: bool = True,
+    step: int | None = None,
+) -> dict[str, Any]:
     """Evaluates the run's saved policies; returns the eval.json content (not written)."""
     import jax
     import numpy as np
@@ -94,15 +95,23 @@ def evaluate(run_dir, episodes: int = 10, branch: str = "all", seed: int | None 
             "std": float(means.std()),
         }
     return {
-        "env": config.env, "policy": config.policy, "checkpoint_update": step,
-        "env_steps_per_seed": step * config.steps_per_update, "episodes_per_seed": episodes,
-        "deterministic": deterministic, "seeds": seeds, "branches": results,
+        "env": config.env,
+        "policy": config.policy,
+        "checkpoint_update": step,
+        "env_steps_per_seed": step * config.steps_per_update,
+        "episodes_per_seed": episodes,
+        "deterministic": deterministic,
+        "seeds": seeds,
+        "branches": results,
     }
 
 
 def format_report(report: dict[str, Any]) -> str:
-    lines = [f"{report['env']} / {report['policy']}, checkpoint at update {report['checkpoint_update']}, "
-             f"{report['episodes_per_seed']} {'deterministic' if report['deterministic'] else 'stochastic'} episodes per seed"]
+    mode = "deterministic" if report["deterministic"] else "stochastic"
+    lines = [
+        f"{report['env']} / {report['policy']}, checkpoint at update {report['checkpoint_update']}, "
+        f"{report['episodes_per_seed']} {mode} episodes per seed"
+    ]
     for name, result in report["branches"].items():
         per_seed = ", ".join(f"seed {s}: {r['mean']:.1f} +- {r['std']:.1f}" for s, r in result["per_seed"].items())
         lines.append(f"  {name:>9}: {result['mean']:.1f} +- {result['std']:.1f} over seeds ({per_seed})")
@@ -113,13 +122,22 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m pi_jax.evaluate", description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", help="a run directory, or one checkpoint step folder in it")
     parser.add_argument("--episodes", type=int, default=10, help="episodes per seed (default 10)")
-    parser.add_argument("--branch", default="all", choices=BRANCHES,
-                        help="policy branch; 'all' on a pi run also reports each branch alone")
+    parser.add_argument(
+        "--branch",
+        default="all",
+        choices=BRANCHES,
+        help="policy branch; 'all' on a pi run also reports each branch alone",
+    )
     parser.add_argument("--seed", type=int, help="evaluate only this seed")
     parser.add_argument("--step", type=int, help="checkpoint update to load (default: latest)")
     mode = parser.add_mutually_exclusive_group()
-    mode.add_argument("--deterministic", dest="deterministic", action="store_true", default=True,
-                      help="act with the Gaussian mean (default)")
+    mode.add_argument(
+        "--deterministic",
+        dest="deterministic",
+        action="store_true",
+        default=True,
+        help="act with the Gaussian mean (default)",
+    )
     mode.add_argument("--stochastic", dest="deterministic", action="store_false", help="sample actions")
     args = parser.parse_args(argv)
     if args.episodes < 1:

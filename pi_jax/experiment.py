@@ -1,19 +1,16 @@
 """The training driver: builds the compiled program and runs it chunk by chunk.
 
-Host-side work (progress, files, checkpoints) happens only between compiled
-chunks of `config.updates_per_chunk` updates, never per environment step.
+A run is: open it (new, or resumed from a checkpoint), compile, run chunks (writing
+metrics and checkpoints between them), summarise. Host-side work happens only between
+compiled chunks of `config.updates_per_chunk` updates, never per environment step.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
-import contextlib
 import dataclasses
 import math
 import pathlib
-import resource
-import signal
-import sys
 import time
 from typing import Any
 
@@ -26,8 +23,11 @@ from pi_jax.config import Config, as_run
 from pi_jax.devices import replicated, seed_devices, split_seeds
 from pi_jax.envs import Env
 from pi_jax.networks import param_count
-from pi_jax.ppo.trainer import RECENT_EPISODES, PPOTrainer, TrainState
-from pi_jax.run_dir import RunWriter, exclusive, read_metrics
+from pi_jax.ppo.trainer import PPOTrainer, TrainState
+from pi_jax.resources import peak_memory_mb
+from pi_jax.run_dir import RunWriter, exclusive
+from pi_jax.run_metrics import LearningCurves, all_finite, final_rewards, table_metrics
+from pi_jax.terminal import Progress, StopRequests
 
 
 def seed_keys(num_seeds: int) -> jax.Array:
@@ -71,9 +71,7 @@ class Program:
         keys = seed_keys(config.seeds)
         with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool:
             init = None if state is not None else pool.submit(self.init.lower(keys).compile)
-            chunk = self.chunk.lower(
-                self.abstract_state(config.seeds), jnp.int32(config.updates_per_chunk)
-            ).compile()
+            chunk = self.chunk.lower(self.abstract_state(config.seeds), jnp.int32(config.updates_per_chunk)).compile()
             if init is not None:
                 state = init.result()(keys)
         return chunk, self.place(state)
@@ -92,118 +90,6 @@ def build_program(config: Config) -> Program:
     devices = seed_devices(config.seeds)
     chunk = split_seeds(trainer.run_chunk, config.seeds, devices)
     return Program(trainer, init, chunk, devices)
-
-
-def final_rewards(state: TrainState) -> np.ndarray:
-    """[S] mean return of each seed's last RECENT_EPISODES finished episodes (NaN if none)."""
-    recent = np.asarray(state.recent_returns)
-    finished = np.asarray(state.episodes_finished)
-    out = np.full(recent.shape[0], math.nan)
-    for s, n in enumerate(finished):
-        if n > 0:
-            out[s] = recent[s, : min(int(n), RECENT_EPISODES)].mean()
-    return out
-
-
-def peak_memory_mb() -> float:
-    """Peak resident memory of this process so far, in MB."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-
-
-class LearningCurves:
-    """Per-seed running sums of the learning curve, for `average_reward`, plus the latest point."""
-
-    def __init__(self, num_seeds: int):
-        self.sums = np.zeros(num_seeds)
-        self.points = np.zeros(num_seeds)
-        self.latest = np.full(num_seeds, math.nan)
-
-    def add(self, episode_return: np.ndarray, has_episodes: np.ndarray) -> None:
-        """Adds K updates of [S, K] means (only where an episode finished)."""
-        self.sums += np.where(has_episodes, np.asarray(episode_return, np.float64), 0.0).sum(1)
-        self.points += has_episodes.sum(1)
-        for s, row in enumerate(has_episodes):
-            finished = np.flatnonzero(row)
-            if finished.size:
-                self.latest[s] = episode_return[s, finished[-1]]
-
-    @classmethod
-    def from_metrics_file(cls, run_dir: pathlib.Path, num_seeds: int, last_update: int) -> "LearningCurves":
-        """Rebuilds the sums from the rows of metrics.csv up to `last_update` (when resuming
-        from that update's checkpoint; later rows are dropped and trained again)."""
-        curves = cls(num_seeds)
-        for row in read_metrics(run_dir):
-            if row["episodes"] > 0 and row["update"] <= last_update:
-                s = int(row["seed"]) - 1
-                value = float(np.float32(row["episode_return"]))  # the float32 the program returned
-                curves.sums[s] += value
-                curves.points[s] += 1
-                curves.latest[s] = value
-        return curves
-
-    def average(self) -> np.ndarray:
-        return np.where(self.points > 0, self.sums / np.maximum(self.points, 1), math.nan)
-
-
-class Progress:
-    """A tqdm bar over env steps (all seeds), with the latest return per seed."""
-
-    def __init__(self, total_steps: int, done_steps: int, enabled: bool):
-        from tqdm.auto import tqdm
-
-        self.bar = tqdm(
-            total=total_steps, initial=done_steps, unit="step", unit_scale=True,
-            dynamic_ncols=True, disable=not enabled, file=sys.stderr, desc="training",
-        )
-
-    def update(self, steps: int, latest_returns: np.ndarray) -> None:
-        shown = " ".join("-" if math.isnan(r) else f"{r:.0f}" for r in latest_returns)
-        self.bar.set_postfix_str(f"return/seed [{shown}]", refresh=False)
-        self.bar.update(steps)
-
-    def close(self) -> None:
-        self.bar.close()
-
-
-class StopRequests:
-    """Turns SIGINT, SIGTERM and SIGUSR1/2 into a request to stop after the current chunk.
-
-    The compiled chunk is left to finish (its input buffers are donated, so
-    abandoning it would lose the state); a second Ctrl-C stops at once. SIGUSR1/2
-    are what clusters send before a job's time runs out or it is preempted
-    (SLURM's `--signal`, submitit's USR2), and their default action would kill the
-    run without a checkpoint.
-    """
-
-    SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2)
-
-    def __init__(self):
-        self.requested: str | None = None
-
-    def _handle(self, signum, frame):
-        if self.requested is not None and signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        self.requested = signal.Signals(signum).name
-        print(f"\npi_jax: {self.requested} received; saving after the current chunk "
-              "(Ctrl-C again to stop at once)", file=sys.stderr, flush=True)
-
-    @contextlib.contextmanager
-    def installed(self):
-        import threading
-
-        if threading.current_thread() is not threading.main_thread():
-            yield self
-            return
-        previous = {sig: signal.signal(sig, self._handle) for sig in self.SIGNALS}
-        try:
-            yield self
-        finally:
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
-
-
-def all_finite(tree) -> bool:
-    return all(bool(np.isfinite(np.asarray(x)).all()) for x in jax.tree.leaves(tree))
 
 
 def train(
@@ -228,137 +114,196 @@ def train(
     """
     run_dir = pathlib.Path(run_dir)
     with exclusive(run_dir):
-        return _train(as_run(config), run_dir, resume=resume, from_update=from_update, progress=progress,
-                      tensorboard=tensorboard, stop_after_updates=stop_after_updates, log=log)
+        return _train(
+            as_run(config),
+            run_dir,
+            resume=resume,
+            from_update=from_update,
+            progress=progress,
+            tensorboard=tensorboard,
+            stop_after_updates=stop_after_updates,
+            log=log,
+        )
 
 
-def _train(config: Config, run_dir: pathlib.Path, *, resume: bool, from_update: int | None, progress: bool,
-           tensorboard: bool, stop_after_updates: int | None, log) -> tuple[TrainState, dict[str, Any]]:
+def _train(
+    config: Config,
+    run_dir: pathlib.Path,
+    *,
+    resume: bool,
+    from_update: int | None,
+    progress: bool,
+    tensorboard: bool,
+    stop_after_updates: int | None,
+    log,
+) -> tuple[TrainState, dict[str, Any]]:
     start = time.perf_counter()
     program = build_program(config)
-    env = program.trainer.env
+    run = open_run(program, run_dir, resume, from_update, tensorboard, log)
+    try:
+        chunk, compile_seconds, lstm_loops = compile_run(run, start, log)
+        run_chunks(run, chunk, start, stop_after_updates, progress, log)
+        summary = summarise(run, start, compile_seconds, lstm_loops)
+        run.writer.write_summary(summary)
+    finally:
+        run.writer.close()
+        run.mngr.close()
+    log(
+        f"pi_jax: {run.status}; {summary['env_steps_per_second']:.0f} env steps/s, compile "
+        f"{compile_seconds:.0f} s, mean average reward {summary['mean']['average_reward']:.1f}, "
+        f"final reward {summary['mean']['final_reward']:.1f}"
+    )
+    return run.state, summary
+
+
+@dataclasses.dataclass
+class Run:
+    """One run as the driver sees it between compiled chunks."""
+
+    program: Program
+    run_dir: pathlib.Path
+    mngr: Any
+    """The orbax CheckpointManager of RUN_DIR/checkpoints."""
+    writer: RunWriter
+    curves: LearningCurves
+    state: TrainState | None
+    """All seeds' state [S]; None until a new run's init has run."""
+    done_updates: int
+    last_saved: int | None
+    """The update of the newest checkpoint, None before the first."""
+    status: str = "completed"
+    run_seconds: float = 0.0
+    """Seconds inside compiled chunks in this process (for env steps per second)."""
+    run_updates: int = 0
+
+    @property
+    def config(self) -> Config:
+        return self.program.trainer.config
+
+    def save(self) -> None:
+        env = self.program.trainer.env
+        self.last_saved = checkpoints.save(self.mngr, self.state, self.config, env.observation_size, env.action_size)
+
+
+def open_run(
+    program: Program, run_dir: pathlib.Path, resume: bool, from_update: int | None, tensorboard: bool, log
+) -> Run:
+    """A new run directory, or one resumed from its checkpoint (read whole before anything
+    is written: a bad checkpoint must leave the run directory untouched)."""
+    config = program.trainer.config
     mngr = checkpoints.manager(run_dir, keep=config.keep_checkpoints, create=not resume)
-    if resume:  # read everything first: a bad checkpoint must leave the run directory untouched
+    if resume:
         done_updates = checkpoints.resolve_step(mngr, from_update)
         state = checkpoints.restore_train_state(mngr, done_updates, program.abstract_state(config.seeds))
         curves = LearningCurves.from_metrics_file(run_dir, config.seeds, done_updates)
         discarded = checkpoints.discard_after(run_dir, done_updates)
         if discarded:
             mngr.reload()
-            log(f"pi_jax: moved the checkpoints of updates {', '.join(map(str, discarded))} "
-                f"to {run_dir / 'discarded_checkpoints'}")
+            log(
+                f"pi_jax: moved the checkpoints of updates {', '.join(map(str, discarded))} "
+                f"to {run_dir / 'discarded_checkpoints'}"
+            )
     else:
         done_updates, state = 0, None  # initialised while the chunk compiles
         curves = LearningCurves(config.seeds)
-    writer = RunWriter(run_dir, config, tensorboard=tensorboard,
-                       resume_after_update=done_updates if resume else None)
-    platform = program.devices[0].platform
+    writer = RunWriter(run_dir, config, tensorboard=tensorboard, resume_after_update=done_updates if resume else None)
     log(
         f"pi_jax: {config.env} ({config.backend}) / {config.policy}, {config.seeds} seed(s), "
         f"{config.num_updates} updates of {config.num_envs} envs x {config.rollout_length} steps "
-        f"per seed, on {len(program.devices)} {platform.upper()} device(s) -> {run_dir}"
+        f"per seed, on {len(program.devices)} {program.devices[0].platform.upper()} device(s) -> {run_dir}"
         + (f" (resuming after update {done_updates})" if resume else "")
     )
-    try:
-        log("compiling the training program (MJX on a CPU takes a minute)...")
-        chunk, state = program.compile(state)
-        compile_seconds = time.perf_counter() - start  # all of it: build, trace, compile, init
-        # Asked only now: before the trace, it would wait for a first build of the kernel (g++,
-        # started in `build_program`) instead of letting it run while the program traces.
-        lstm_loops = lstm_kernel.describe(platform) if program.trainer.policy.is_recurrent else None
-        log(f"compiled in {compile_seconds:.0f} s" + (f"; LSTM loops: {lstm_loops}" if lstm_loops else ""))
-
-        def save(state) -> int:
-            return checkpoints.save(mngr, state, config, env.observation_size, env.action_size)
-
-        last_saved = done_updates if resume else None
-        steps_per_round = config.steps_per_update * config.seeds
-        bar = Progress(config.num_updates * steps_per_round, done_updates * steps_per_round, progress)
-        run_seconds, run_updates, status = 0.0, 0, "completed"
-        target = min(config.num_updates, stop_after_updates or config.num_updates)
-        stops = StopRequests()
-        with stops.installed():
-            try:
-                while done_updates < target:
-                    n = min(config.updates_per_chunk, target - done_updates)
-                    chunk_start = time.perf_counter()
-                    new_state, metrics = chunk(state, jnp.int32(n))
-                    metrics = jax.tree.map(lambda x: np.asarray(x)[:, :n], jax.device_get(metrics))
-                    run_seconds += time.perf_counter() - chunk_start
-                    if not (all_finite(metrics["loss"]) and all_finite(new_state.params)):
-                        # The previous state was donated to the chunk; the diverged one is
-                        # kept in memory for the summary but never saved.
-                        state, status = new_state, "diverged"
-                        log(f"pi_jax: NaN or infinity in the loss or parameters within updates "
-                            f"{done_updates + 1}-{done_updates + n}; stopped. The last good checkpoint "
-                            f"is update {last_saved}" if last_saved is not None else
-                            "pi_jax: NaN or infinity in the loss or parameters; stopped before any checkpoint")
-                        break
-                    state = new_state
-                    writer.append(done_updates + 1, metrics, time.perf_counter() - start)
-                    curves.add(metrics["episode_return"], metrics["episodes"] > 0)
-                    done_updates += n
-                    run_updates += n
-                    bar.update(n * steps_per_round, curves.latest)
-                    if done_updates // config.checkpoint_every > (done_updates - n) // config.checkpoint_every:
-                        last_saved = save(state)
-                    if stops.requested:
-                        break
-            finally:
-                bar.close()
-            if status != "diverged" and done_updates < config.num_updates:
-                status = "interrupted"
-            if status != "diverged" and last_saved != done_updates:
-                last_saved = save(state)
-        if status == "interrupted":
-            log(f"pi_jax: stopped after update {done_updates} of {config.num_updates}; "
-                f"checkpoint saved. Resume with: python train.py --resume {run_dir}")
-
-        first = jax.tree.map(lambda x: x[0], state.params)
-        summary = {
-            "status": status,
-            "env": config.env,
-            "policy": config.policy,
-            "backend": config.backend,
-            **({"lstm_loops": lstm_loops} if lstm_loops else {}),
-            "seeds": list(range(1, config.seeds + 1)),
-            "updates": done_updates,
-            "env_steps_per_seed": done_updates * config.steps_per_update,
-            "wall_seconds": time.perf_counter() - start,
-            "compile_seconds": compile_seconds,
-            "env_steps_per_second": run_updates * steps_per_round / run_seconds if run_seconds > 0 else math.nan,
-            "peak_memory_mb": peak_memory_mb(),
-            "versions": versions.installed(),
-            "param_counts": {
-                "policy": param_count(first["policy"]) + param_count(first["log_std"]),
-                "value": param_count(first["value"]),
-            },
-            "latest_checkpoint": last_saved,
-            **table_metrics(curves.average(), final_rewards(state)),
-        }
-        writer.write_summary(summary)
-    finally:
-        writer.close()
-        mngr.close()
-    log(
-        f"pi_jax: {status}; {summary['env_steps_per_second']:.0f} env steps/s, compile "
-        f"{compile_seconds:.0f} s, mean average reward {summary['mean']['average_reward']:.1f}, "
-        f"final reward {summary['mean']['final_reward']:.1f}"
-    )
-    return state, summary
+    return Run(program, run_dir, mngr, writer, curves, state, done_updates, last_saved=done_updates if resume else None)
 
 
-def table_metrics(average: np.ndarray, final: np.ndarray) -> dict[str, Any]:
-    """The paper's Table-1 metrics, per seed and their mean over seeds."""
+def compile_run(run: Run, start: float, log):
+    """Compiles the chunk (and a new run's init, then runs it); (chunk, seconds, LSTM loops)."""
+    log("compiling the training program (MJX on a CPU takes a minute)...")
+    chunk, run.state = run.program.compile(run.state)
+    compile_seconds = time.perf_counter() - start  # all of it: build, trace, compile, init
+    # Asked only now: before the trace, it would wait for a first build of the kernel (g++,
+    # started in `build_program`) instead of letting it run while the program traces.
+    platform = run.program.devices[0].platform
+    lstm_loops = lstm_kernel.describe(platform) if run.program.trainer.policy.is_recurrent else None
+    log(f"compiled in {compile_seconds:.0f} s" + (f"; LSTM loops: {lstm_loops}" if lstm_loops else ""))
+    return chunk, compile_seconds, lstm_loops
+
+
+def run_chunks(run: Run, chunk, start: float, stop_after_updates: int | None, progress: bool, log) -> None:
+    """Runs chunks to the end (or to `stop_after_updates`, a NaN, or a stop request), writing
+    metrics after each and checkpoints as configured; always ends with a checkpoint of the
+    last good state."""
+    config = run.config
+    steps_per_round = config.steps_per_update * config.seeds
+    bar = Progress(config.num_updates * steps_per_round, run.done_updates * steps_per_round, progress)
+    target = min(config.num_updates, stop_after_updates or config.num_updates)
+    stops = StopRequests()
+    with stops.installed():
+        try:
+            while run.done_updates < target:
+                n = min(config.updates_per_chunk, target - run.done_updates)
+                chunk_start = time.perf_counter()
+                new_state, metrics = chunk(run.state, jnp.int32(n))
+                metrics = jax.tree.map(lambda x, n=n: np.asarray(x)[:, :n], jax.device_get(metrics))
+                run.run_seconds += time.perf_counter() - chunk_start
+                if not (all_finite(metrics["loss"]) and all_finite(new_state.params)):
+                    # The previous state was donated to the chunk; the diverged one is
+                    # kept in memory for the summary but never saved.
+                    run.state, run.status = new_state, "diverged"
+                    log(
+                        f"pi_jax: NaN or infinity in the loss or parameters within updates "
+                        f"{run.done_updates + 1}-{run.done_updates + n}; stopped. The last good checkpoint "
+                        f"is update {run.last_saved}"
+                        if run.last_saved is not None
+                        else "pi_jax: NaN or infinity in the loss or parameters; stopped before any checkpoint"
+                    )
+                    break
+                run.state = new_state
+                run.writer.append(run.done_updates + 1, metrics, time.perf_counter() - start)
+                run.curves.add(metrics["episode_return"], metrics["episodes"] > 0)
+                run.done_updates += n
+                run.run_updates += n
+                bar.update(n * steps_per_round, run.curves.latest)
+                if run.done_updates // config.checkpoint_every > (run.done_updates - n) // config.checkpoint_every:
+                    run.save()
+                if stops.requested:
+                    break
+        finally:
+            bar.close()
+        if run.status != "diverged" and run.done_updates < config.num_updates:
+            run.status = "interrupted"
+        if run.status != "diverged" and run.last_saved != run.done_updates:
+            run.save()
+    if run.status == "interrupted":
+        log(
+            f"pi_jax: stopped after update {run.done_updates} of {config.num_updates}; "
+            f"checkpoint saved. Resume with: python train.py --resume {run.run_dir}"
+        )
+
+
+def summarise(run: Run, start: float, compile_seconds: float, lstm_loops: str | None) -> dict[str, Any]:
+    """summary.json: the run's status, totals, versions and the Table-1 metrics."""
+    config = run.config
+    first = jax.tree.map(lambda x: x[0], run.state.params)
+    steps = run.run_updates * config.steps_per_update * config.seeds
     return {
-        "per_seed": {
-            str(s + 1): {"average_reward": float(average[s]), "final_reward": float(final[s])}
-            for s in range(len(average))
+        "status": run.status,
+        "env": config.env,
+        "policy": config.policy,
+        "backend": config.backend,
+        **({"lstm_loops": lstm_loops} if lstm_loops else {}),
+        "seeds": list(range(1, config.seeds + 1)),
+        "updates": run.done_updates,
+        "env_steps_per_seed": run.done_updates * config.steps_per_update,
+        "wall_seconds": time.perf_counter() - start,
+        "compile_seconds": compile_seconds,
+        "env_steps_per_second": steps / run.run_seconds if run.run_seconds > 0 else math.nan,
+        "peak_memory_mb": peak_memory_mb(),
+        "versions": versions.installed(),
+        "param_counts": {
+            "policy": param_count(first["policy"]) + param_count(first["log_std"]),
+            "value": param_count(first["value"]),
         },
-        "mean": {"average_reward": _nanmean(average), "final_reward": _nanmean(final)},
+        "latest_checkpoint": run.last_saved,
+        **table_metrics(run.curves.average(), final_rewards(run.state)),
     }
-
-
-def _nanmean(values: np.ndarray) -> float:
-    finite = values[np.isfinite(values)]
-    return float(finite.mean()) if finite.size else math.nan

@@ -83,8 +83,7 @@ def _xla_recurrent_backward(hidden_kernel: jax.Array, starts: jax.Array, dhs: ja
         dh = dh + dh_out
         dc = dc + dh * o * (1.0 - tanh_c * tanh_c)
         dz = jnp.concatenate(
-            [dc * g * i * (1.0 - i), dc * c_prev * f * (1.0 - f), dc * i * (1.0 - g * g),
-             dh * tanh_c * o * (1.0 - o)],
+            [dc * g * i * (1.0 - i), dc * c_prev * f * (1.0 - f), dc * i * (1.0 - g * g), dh * tanh_c * o * (1.0 - o)],
             axis=-1,
         )
         dc_prev, dh_prev = dc * f, dz @ hidden_kernel_t

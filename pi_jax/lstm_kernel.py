@@ -84,7 +84,9 @@ def _build(compiler: str) -> Path:
         built = Path(tmp) / library.name
         subprocess.run(
             [compiler, *CXX_FLAGS, f"-I{jax.ffi.include_dir()}", str(SOURCE), "-o", str(built)],
-            check=True, capture_output=True, text=True,
+            check=True,
+            capture_output=True,
+            text=True,
         )
         os.replace(built, library)  # atomic: a concurrent build never sees half a file
     return library
@@ -119,15 +121,17 @@ def _build_and_register() -> bool:
         return False
     compiler = os.environ.get("CXX") or shutil.which("g++") or shutil.which("c++")
     if compiler is None:
-        warnings.warn("pi_jax: no C++ compiler found, so the LSTM runs as XLA loops (slower on the CPU)")
+        warnings.warn("pi_jax: no C++ compiler found, so the LSTM runs as XLA loops (slower on the CPU)", stacklevel=2)
         return False
     try:
         library = ctypes.cdll.LoadLibrary(str(_build(compiler)))
     except subprocess.CalledProcessError as error:
-        warnings.warn(f"pi_jax: the LSTM kernel did not compile, so XLA loops are used:\n{error.stderr}")
+        warnings.warn(f"pi_jax: the LSTM kernel did not compile, so XLA loops are used:\n{error.stderr}", stacklevel=2)
         return False
     except OSError as error:  # e.g. an unwritable cache directory
-        warnings.warn(f"pi_jax: the LSTM kernel could not be built or loaded ({error}), so XLA loops are used")
+        warnings.warn(
+            f"pi_jax: the LSTM kernel could not be built or loaded ({error}), so XLA loops are used", stacklevel=2
+        )
         return False
     _register(library)
     return True
@@ -180,7 +184,8 @@ def recurrent_backward(hidden_kernel: jax.Array, starts: jax.Array, dhs: jax.Arr
     kernel_shape = jax.ShapeDtypeStruct(hidden_kernel.shape, jnp.float32)
     bias_shape = jax.ShapeDtypeStruct(hidden_kernel.shape[-1:], jnp.float32)
     dc_first, dh_first, dz, d_hidden_kernel, d_bias = jax.ffi.ffi_call(
-        BACKWARD_TARGET, (step_shape, step_shape, dz_shape, kernel_shape, bias_shape),
+        BACKWARD_TARGET,
+        (step_shape, step_shape, dz_shape, kernel_shape, bias_shape),
         vmap_method="broadcast_all",
     )(hidden_kernel, starts, dhs, dc_last, dh_last, *residuals)
     return (dc_first, dh_first), dz, d_hidden_kernel, d_bias

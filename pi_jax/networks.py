@@ -22,7 +22,8 @@ as its own parameter (state-independent, as in OpenAI Baselines PPO).
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import flax.linen as nn
 import jax
@@ -104,9 +105,7 @@ class RecurrentBranch(nn.Module):
 
     @nn.compact
     def __call__(self, carry: Carry, obs: jax.Array, starts: jax.Array):
-        carry, features = LSTMStack(self.hidden_size, self.num_layers, self.fused_lstm, name="lstm")(
-            carry, obs, starts
-        )
+        carry, features = LSTMStack(self.hidden_size, self.num_layers, self.fused_lstm, name="lstm")(carry, obs, starts)
         return carry, MLP((self.head_size,), self.action_size, name="head")(features)
 
 
@@ -141,7 +140,10 @@ class BranchPolicy(nn.Module):
             "mlp": lambda: MLP(self.mlp_hidden_sizes, self.action_size),
             "scn_nonlinear": lambda: MLP(self.mlp_hidden_sizes, self.action_size, output_bias=False),
             "lstm": lambda: RecurrentBranch(
-                self.lstm_hidden_size, self.lstm_layers, self.lstm_head_size, self.action_size,
+                self.lstm_hidden_size,
+                self.lstm_layers,
+                self.lstm_head_size,
+                self.action_size,
                 self.fused_lstm,
             ),
         }

@@ -74,8 +74,9 @@ def c_env_step(mj_model, data, action: np.ndarray, n_frames: int) -> None:
         mujoco.mj_step(mj_model, data)
 
 
-def c_mujoco_rollout(mj_model, qpos0: np.ndarray, qvel0: np.ndarray, actions: np.ndarray,
-                     n_frames: int) -> tuple[np.ndarray, np.ndarray]:
+def c_mujoco_rollout(
+    mj_model, qpos0: np.ndarray, qvel0: np.ndarray, actions: np.ndarray, n_frames: int
+) -> tuple[np.ndarray, np.ndarray]:
     """C MuJoCo states along a rollout: (qpos [T+1, nq], qvel [T+1, nv]); `actions` [T, nu]."""
     import mujoco
 
@@ -89,8 +90,9 @@ def c_mujoco_rollout(mj_model, qpos0: np.ndarray, qvel0: np.ndarray, actions: np
     return np.array(qpos), np.array(qvel)
 
 
-def c_mujoco_one_steps(mj_model, qpos: np.ndarray, qvel: np.ndarray, actions: np.ndarray,
-                       n_frames: int) -> tuple[np.ndarray, np.ndarray]:
+def c_mujoco_one_steps(
+    mj_model, qpos: np.ndarray, qvel: np.ndarray, actions: np.ndarray, n_frames: int
+) -> tuple[np.ndarray, np.ndarray]:
     """One cold-started C MuJoCo env step from each state [T, ...]: (qpos [T, nq], qvel [T, nv])."""
     import mujoco
 
@@ -129,8 +131,9 @@ def compare(task: str, ls_iterations: list[int], steps: int = 200, seed: int = 0
     actions = rng.uniform(-1.0, 1.0, (steps, env.action_size))
     # Jitted: brax's reset run eagerly, op by op, took 30 s on hopper (5.8 s jitted, same state).
     start = jax.device_get(jax.jit(brax_env.reset)(jax.random.PRNGKey(seed)).pipeline_state)
-    qpos, qvel = c_mujoco_rollout(mj_model, np.asarray(start.qpos, np.float64),
-                                  np.asarray(start.qvel, np.float64), actions, n_frames)
+    qpos, qvel = c_mujoco_rollout(
+        mj_model, np.asarray(start.qpos, np.float64), np.asarray(start.qvel, np.float64), actions, n_frames
+    )
     reference_qpos, reference_qvel = c_mujoco_one_steps(mj_model, qpos[:-1], qvel[:-1], actions, n_frames)
 
     results, first_qvel = [], None
@@ -153,19 +156,20 @@ def compare(task: str, ls_iterations: list[int], steps: int = 200, seed: int = 0
         drift = jax.jit(replay)(f32(qpos[0]), f32(qvel[0]), f32(actions))
         one_qvel = np.asarray(one_qvel)
         first_qvel = one_qvel if first_qvel is None else first_qvel
-        results.append(Comparison(
-            ls_iterations=iterations,
-            one_step_qpos=float(np.abs(np.asarray(one_qpos) - reference_qpos).max()),
-            one_step_qvel=float(np.abs(np.asarray(one_qvel) - reference_qvel).max()),
-            drift_qpos=float(np.abs(np.asarray(drift) - qpos[1:]).max()),
-            one_step_qvel_vs_first=float(np.abs(one_qvel - first_qvel).max()),
-        ))
+        results.append(
+            Comparison(
+                ls_iterations=iterations,
+                one_step_qpos=float(np.abs(np.asarray(one_qpos) - reference_qpos).max()),
+                one_step_qvel=float(np.abs(np.asarray(one_qvel) - reference_qvel).max()),
+                drift_qpos=float(np.abs(np.asarray(drift) - qpos[1:]).max()),
+                one_step_qvel_vs_first=float(np.abs(one_qvel - first_qvel).max()),
+            )
+        )
     return results
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pi_jax.physics_check",
-                                     description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m pi_jax.physics_check", description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="hopper")
     parser.add_argument("--ls-iterations", default="50,8", help="comma-separated settings; the first is the reference")
     parser.add_argument("--steps", type=int, default=200, help="env steps of the C MuJoCo rollout")
@@ -186,15 +190,22 @@ def main(argv: list[str] | None = None) -> int:
 
     results = compare(args.env, settings, args.steps, args.seed)
     print(f"{args.env}, {args.steps} env steps of random actions, MJX (float32) vs C MuJoCo (float64)")
-    print(f"{'ls_iterations':>13}  {'one-step qpos':>13}  {'one-step qvel':>13}  {'drift qpos':>10}  "
-          f"{'one-step qvel vs ' + str(settings[0]):>20}")
+    print(
+        f"{'ls_iterations':>13}  {'one-step qpos':>13}  {'one-step qvel':>13}  {'drift qpos':>10}  "
+        f"{'one-step qvel vs ' + str(settings[0]):>20}"
+    )
     for r in results:
-        print(f"{r.ls_iterations:>13}  {r.one_step_qpos:>13.2e}  {r.one_step_qvel:>13.2e}  {r.drift_qpos:>10.2e}  "
-              f"{r.one_step_qvel_vs_first:>20.2e}")
+        print(
+            f"{r.ls_iterations:>13}  {r.one_step_qpos:>13.2e}  {r.one_step_qvel:>13.2e}  {r.drift_qpos:>10.2e}  "
+            f"{r.one_step_qvel_vs_first:>20.2e}"
+        )
     if args.out:
         with open(args.out, "w") as f:
-            json.dump({"env": args.env, "steps": args.steps, "seed": args.seed,
-                       "results": [r._asdict() for r in results]}, f, indent=2)
+            json.dump(
+                {"env": args.env, "steps": args.steps, "seed": args.seed, "results": [r._asdict() for r in results]},
+                f,
+                indent=2,
+            )
     return 0
 
 

@@ -20,13 +20,16 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
+
 from pi_jax import quiet  # noqa: F401  (before brax: drops known, harmless messages)
+
+# isort: split
 from brax.training.acme import running_statistics, specs
 
 from pi_jax import checkpoints
+from pi_jax.acting import normalize_observations, policy_mean, weighted_mean
 from pi_jax.config import Config, ConfigError
 from pi_jax.networks import POLICY_BRANCHES, make_policy
-from pi_jax.ppo.trainer import normalize_observations
 from pi_jax.run_dir import load_run_config
 
 ALL = "all"
@@ -54,13 +57,6 @@ def branch_weights(policy_name: str, branch: str) -> np.ndarray:
     """[num_branches] 0/1 weights that select `branch` (all ones for "all")."""
     names = POLICY_BRANCHES[policy_name]
     return np.array([1.0 if branch in (ALL, name) else 0.0 for name in names], np.float32)
-
-
-def weighted_mean(module, params, carry, obs, starts, weights):
-    """The policy mean with branch i scaled by weights[i]; shapes as BranchPolicy.__call__."""
-    carry, outputs = module.apply(params, carry, obs, starts, method="branches")
-    mean = sum(w * outputs[name] for w, name in zip(weights, module.branch_names))
-    return carry, mean
 
 
 class Policy:
@@ -105,10 +101,10 @@ class Policy:
 
 
 def _act(module, normalize, params, obs_stats, weights, carry, obs):
+    apply = functools.partial(weighted_mean, module, weights=weights)
     norm = normalize_observations(obs, obs_stats, normalize)
-    starts = jnp.zeros((1, obs.shape[0]), bool)
-    carry, mean = weighted_mean(module, params["policy"], carry, norm[None], starts, weights)
-    return mean[0], carry
+    carry, mean = policy_mean(apply, params["policy"], carry, norm, jnp.zeros(obs.shape[0], bool))
+    return mean, carry
 
 
 def locate(path: str | pathlib.Path, step: int | None) -> tuple[pathlib.Path, int | None]:

@@ -24,16 +24,21 @@ import json
 import math
 import pathlib
 import sys
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
-from pi_jax.config import ConfigError, POLICIES
+from pi_jax.config import POLICIES, ConfigError
 from pi_jax.run_dir import load_run_config, read_metrics
 
 POLICY_COLOURS = {
-    "pi": "tab:red", "scn": "tab:blue", "mlp": "tab:green",
-    "linear": "tab:purple", "nonlinear": "tab:orange", "lstm": "tab:brown",
+    "pi": "tab:red",
+    "scn": "tab:blue",
+    "mlp": "tab:green",
+    "linear": "tab:purple",
+    "nonlinear": "tab:orange",
+    "lstm": "tab:brown",
 }
 TABLE_POLICIES = ("pi", "scn", "mlp")
 """The paper's Table-1 columns come first; other policies follow."""
@@ -46,8 +51,9 @@ def paper_table() -> dict[tuple[str, str, str], float]:
     names = {short: metric for metric, short in METRICS.items()}
     with open(PAPER_TABLE, newline="") as f:
         rows = csv.DictReader(line for line in f if not line.startswith("#"))
-        return {(row["task"], names[row["metric"]], policy): float(row[policy])
-                for row in rows for policy in TABLE_POLICIES}
+        return {
+            (row["task"], names[row["metric"]], policy): float(row[policy]) for row in rows for policy in TABLE_POLICIES
+        }
 
 
 @dataclasses.dataclass
@@ -116,8 +122,16 @@ def load_run(run_dir: str | pathlib.Path) -> RunCurves:
     else:
         notes.append(f"{run_dir.name}: no summary.json (run still going or stopped abruptly); final reward left empty")
     return RunCurves(
-        run_dir, config.env, config.policy, seeds, np.array(steps, dtype=float),
-        np.stack([carry_forward(r) for r in raw]) if len(seeds) else raw, average, final, versions, notes,
+        run_dir,
+        config.env,
+        config.policy,
+        seeds,
+        np.array(steps, dtype=float),
+        np.stack([carry_forward(r) for r in raw]) if len(seeds) else raw,
+        average,
+        final,
+        versions,
+        notes,
     )
 
 
@@ -130,9 +144,10 @@ def version_notes(runs: Sequence[RunCurves]) -> list[str]:
         for run in recorded:
             used.setdefault(run.versions.get(package, "not recorded"), []).append(run.run_dir.name)
         if len(used) > 1:
-            notes.append(f"runs used different {package} versions: " + "; ".join(
-                f"{version} ({', '.join(names)})" for version, names in sorted(used.items())
-            ))
+            notes.append(
+                f"runs used different {package} versions: "
+                + "; ".join(f"{version} ({', '.join(names)})" for version, names in sorted(used.items()))
+            )
     return notes
 
 
@@ -161,8 +176,11 @@ class Table:
 
 def seed_stats(runs: Sequence[RunCurves]) -> dict[tuple[str, str, str], tuple[float, float, int, int]]:
     """{(env, metric, policy): (mean, std, seeds with a value, seeds)} over each run's seeds."""
-    return {(run.env, metric, run.policy): (*mean_and_std(list(getattr(run, metric).values())), len(run.seeds))
-            for run in runs for metric in METRICS}
+    return {
+        (run.env, metric, run.policy): (*mean_and_std(list(getattr(run, metric).values())), len(run.seeds))
+        for run in runs
+        for metric in METRICS
+    }
 
 
 def table_rows(runs: Sequence[RunCurves], paper: bool = False) -> Table:
@@ -212,8 +230,11 @@ def claim_notes(stats, published, envs: Sequence[str]) -> list[str]:
     for metric, short in METRICS.items():
         parts = []
         for rival in ("scn", "mlp"):
-            tasks = [e for e in dict.fromkeys(envs)
-                     if not math.isnan(_mean(stats, e, metric, "pi")) and not math.isnan(_mean(stats, e, metric, rival))]
+            tasks = [
+                e
+                for e in dict.fromkeys(envs)
+                if not math.isnan(_mean(stats, e, metric, "pi")) and not math.isnan(_mean(stats, e, metric, rival))
+            ]
             if not tasks:
                 continue
             ours = sum(_mean(stats, e, metric, "pi") > _mean(stats, e, metric, rival) for e in tasks)
@@ -230,8 +251,10 @@ def claim_notes(stats, published, envs: Sequence[str]) -> list[str]:
 
 def markdown_table(header: list[str], rows: list[list[str]], bold: set[tuple[int, int]] = frozenset()) -> str:
     lines = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
-    lines += ["| " + " | ".join(f"**{cell}**" if (i, j) in bold else (cell or "–") for j, cell in enumerate(row)) + " |"
-              for i, row in enumerate(rows)]
+    lines += [
+        "| " + " | ".join(f"**{cell}**" if (i, j) in bold else (cell or "–") for j, cell in enumerate(row)) + " |"
+        for i, row in enumerate(rows)
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -249,7 +272,9 @@ def plot_learning_curves(runs: Sequence[RunCurves], path: pathlib.Path) -> None:
         for run in (r for r in runs if r.env == env):
             with np.errstate(all="ignore"):
                 counts = np.isfinite(run.returns).sum(0)
-                mean = np.where(counts > 0, np.nanmean(np.where(np.isfinite(run.returns), run.returns, np.nan), 0), np.nan)
+                mean = np.where(
+                    counts > 0, np.nanmean(np.where(np.isfinite(run.returns), run.returns, np.nan), 0), np.nan
+                )
                 std = np.where(counts > 0, np.nanstd(run.returns, 0), np.nan)
             colour = POLICY_COLOURS.get(run.policy)
             label = f"{run.policy} ({len(run.seeds)} seed{'s' if len(run.seeds) != 1 else ''})"
@@ -275,8 +300,9 @@ def _steps_label(x: float, _position=None) -> str:
     return f"{x:g}"
 
 
-def write_report(run_dirs: Sequence[str | pathlib.Path], out_dir: str | pathlib.Path,
-                 paper: bool = False) -> dict[str, Any]:
+def write_report(
+    run_dirs: Sequence[str | pathlib.Path], out_dir: str | pathlib.Path, paper: bool = False
+) -> dict[str, Any]:
     """Writes the PNG, table1.md and table1.csv to `out_dir`; returns paths, table and notes
     (`claims`: PI against SCN and MLP, task by task, beside the paper's with `paper`)."""
     runs = [load_run(d) for d in run_dirs]
@@ -284,21 +310,31 @@ def write_report(run_dirs: Sequence[str | pathlib.Path], out_dir: str | pathlib.
     for env in dict.fromkeys(r.env for r in runs):
         lengths = {int(r.env_steps[-1]) if len(r.env_steps) else 0 for r in runs if r.env == env}
         if len(lengths) > 1:
-            notes.append(f"{env}: runs of unequal length ({', '.join(map(str, sorted(lengths)))} steps per seed); "
-                         "each curve ends where its run does, and average rewards cover different spans")
+            notes.append(
+                f"{env}: runs of unequal length ({', '.join(map(str, sorted(lengths)))} steps per seed); "
+                "each curve ends where its run does, and average rewards cover different spans"
+            )
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     table = table_rows(runs, paper)
     (out_dir / "table1.md").write_text(
         markdown_table(table.header, table.rows, table.bold)
-        + "".join(f"\n{claim}\n" for claim in table.notes) + "".join(f"\nNote: {n}\n" for n in notes)
+        + "".join(f"\n{claim}\n" for claim in table.notes)
+        + "".join(f"\nNote: {n}\n" for n in notes)
     )
     with open(out_dir / "table1.csv", "w", newline="") as f:
         csv.writer(f).writerows([table.header, *table.rows])
     plot_learning_curves(runs, out_dir / "learning_curves.png")
-    return {"png": out_dir / "learning_curves.png", "markdown": out_dir / "table1.md",
-            "csv": out_dir / "table1.csv", "header": table.header, "rows": table.rows, "bold": table.bold,
-            "claims": table.notes, "notes": notes}
+    return {
+        "png": out_dir / "learning_curves.png",
+        "markdown": out_dir / "table1.md",
+        "csv": out_dir / "table1.csv",
+        "header": table.header,
+        "rows": table.rows,
+        "bold": table.bold,
+        "claims": table.notes,
+        "notes": notes,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:

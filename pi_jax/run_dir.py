@@ -1,10 +1,10 @@
 """The run directory: files a person and a program can read, written as training goes.
 
-    RUN_DIR/config.yaml     the fully resolved config
-    RUN_DIR/metrics.csv     one row per (update, seed), appended after every chunk
-    RUN_DIR/summary.json    totals and the paper's Table-1 metrics, written at the end
-    RUN_DIR/tensorboard/seed_<s>/   TensorBoard event files of the same curves
-    RUN_DIR/.lock           held (flock) by the process training the run, which it names
+RUN_DIR/config.yaml     the fully resolved config
+RUN_DIR/metrics.csv     one row per (update, seed), appended after every chunk
+RUN_DIR/summary.json    totals and the paper's Table-1 metrics, written at the end
+RUN_DIR/tensorboard/seed_<s>/   TensorBoard event files of the same curves
+RUN_DIR/.lock           held (flock) by the process training the run, which it names
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ import json
 import math
 import os
 import pathlib
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 import yaml
@@ -25,8 +26,17 @@ from pi_jax import config as config_lib
 from pi_jax.config import Config, ConfigError
 
 METRIC_COLUMNS = (
-    "episode_return", "episode_length", "episodes", "terminations", "loss",
-    "policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction", "log_std",
+    "episode_return",
+    "episode_length",
+    "episodes",
+    "terminations",
+    "loss",
+    "policy_loss",
+    "value_loss",
+    "entropy",
+    "approx_kl",
+    "clip_fraction",
+    "log_std",
 )
 CSV_COLUMNS = ("update", "env_steps", "seed", *METRIC_COLUMNS, "wall_seconds")
 CSV_HEADER = ",".join(CSV_COLUMNS) + "\n"
@@ -78,8 +88,10 @@ def exclusive(run_dir: pathlib.Path):
         except BlockingIOError:
             lock.seek(0)
             pid = lock.read().strip() or "unknown"
-            raise ConfigError(f"run directory {str(run_dir)!r} is being trained by another process "
-                              f"(pid {pid}); wait for it or stop it first") from None
+            raise ConfigError(
+                f"run directory {str(run_dir)!r} is being trained by another process "
+                f"(pid {pid}); wait for it or stop it first"
+            ) from None
         lock.truncate(0)
         lock.write(f"{os.getpid()}\n")
         lock.flush()
@@ -138,8 +150,7 @@ class RunWriter:
             from tensorboardX import SummaryWriter
 
             self._tensorboard = [
-                SummaryWriter(str(self.run_dir / "tensorboard" / f"seed_{seed}"))
-                for seed in range(1, config.seeds + 1)
+                SummaryWriter(str(self.run_dir / "tensorboard" / f"seed_{seed}")) for seed in range(1, config.seeds + 1)
             ]
 
     def append(self, first_update: int, metrics: Mapping[str, np.ndarray], wall_seconds: float):
@@ -205,7 +216,4 @@ def keep_metrics_until(path: pathlib.Path, last_update: int) -> None:
 def read_metrics(run_dir: str | pathlib.Path) -> list[dict[str, Any]]:
     """Reads metrics.csv back as a list of dicts (empty cells become NaN)."""
     with open(pathlib.Path(run_dir) / "metrics.csv", newline="") as f:
-        return [
-            {k: (float(v) if v != "" else math.nan) for k, v in row.items()}
-            for row in csv.DictReader(f)
-        ]
+        return [{k: (float(v) if v != "" else math.nan) for k, v in row.items()} for row in csv.DictReader(f)]

@@ -51,7 +51,7 @@ def split_output(pending: bytes, chunk: bytes) -> tuple[bytes, bytes]:
 
 def _write_all(fd: int, data: bytes) -> None:
     while data:
-        data = data[os.write(fd, data):]
+        data = data[os.write(fd, data) :]
 
 
 def main() -> None:

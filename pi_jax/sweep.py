@@ -38,7 +38,8 @@ import signal
 import subprocess
 import sys
 import time
-from typing import Any, Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from typing import Any
 
 import yaml
 
@@ -75,8 +76,15 @@ class Cell:
             else:
                 args += ["--set", f"{key}={_yaml_value(value)}"]
         steps = self.config.total_steps
-        return args + ["--seeds", str(self.config.seeds), "--steps", str(steps),
-                       "--run-dir", str(self.run_dir), "--no-progress"]
+        return args + [
+            "--seeds",
+            str(self.config.seeds),
+            "--steps",
+            str(steps),
+            "--run-dir",
+            str(self.run_dir),
+            "--no-progress",
+        ]
 
     def resume_args(self) -> list[str]:
         return ["--resume", str(self.run_dir), "--steps", str(self.config.total_steps), "--no-progress"]
@@ -111,8 +119,10 @@ def sweep_path(name_or_path: str) -> pathlib.Path:
     candidate = SWEEP_DIR / f"{name_or_path}.yaml"
     if path.suffix == "" and candidate.is_file():
         return candidate
-    raise ConfigError(f"cannot read sweep file {name_or_path!r}: no such file "
-                      f"(sweeps in configs/sweeps: {', '.join(sorted(p.stem for p in SWEEP_DIR.glob('*.yaml')))})")
+    raise ConfigError(
+        f"cannot read sweep file {name_or_path!r}: no such file "
+        f"(sweeps in configs/sweeps: {', '.join(sorted(p.stem for p in SWEEP_DIR.glob('*.yaml')))})"
+    )
 
 
 def grid_points(grid: Any) -> Iterator[dict[str, Any]]:
@@ -125,14 +135,15 @@ def grid_points(grid: Any) -> Iterator[dict[str, Any]]:
             if key in ("seeds", "total_steps"):
                 raise ConfigError(f"sweep grid key {key!r}: give seeds and steps at the top of the sweep file")
             if key not in config_lib.FIELDS:
-                raise ConfigError(f"unknown config key {key!r} in the sweep grid; valid keys: {', '.join(config_lib.FIELDS)}")
+                raise ConfigError(
+                    f"unknown config key {key!r} in the sweep grid; valid keys: {', '.join(config_lib.FIELDS)}"
+                )
         values = [v if isinstance(v, list) else [v] for v in entry.values()]
         for combo in itertools.product(*values):
             yield dict(zip(entry, combo))
 
 
-def load_sweep(name_or_path: str, out: str | None = None, steps: int | None = None,
-               seeds: int | None = None) -> Sweep:
+def load_sweep(name_or_path: str, out: str | None = None, steps: int | None = None, seeds: int | None = None) -> Sweep:
     """Reads and validates a sweep file into its cells; ConfigError (one line) if it cannot run."""
     path = sweep_path(name_or_path)
     try:
@@ -143,7 +154,9 @@ def load_sweep(name_or_path: str, out: str | None = None, steps: int | None = No
         raise ConfigError(f"sweep file {str(path)!r} must hold a mapping with keys {', '.join(SWEEP_KEYS)}")
     unknown = sorted(set(spec) - set(SWEEP_KEYS))
     if unknown:
-        raise ConfigError(f"unknown key {unknown[0]!r} in sweep file {str(path)!r}; valid keys: {', '.join(SWEEP_KEYS)}")
+        raise ConfigError(
+            f"unknown key {unknown[0]!r} in sweep file {str(path)!r}; valid keys: {', '.join(SWEEP_KEYS)}"
+        )
     for key in ("out", "grid"):
         if key not in spec:
             raise ConfigError(f"sweep file {str(path)!r} has no {key!r}")
@@ -239,8 +252,11 @@ def cell_status(cell: Cell) -> CellStatus:
         return CellStatus("running", steps, latest, evaluated, resumable, pid)
     if summary is not None and summary.get("status") == "diverged":
         return CellStatus("diverged", steps, _final(summary), evaluated, resumable)
-    if (summary is not None and summary.get("status") == "completed"
-            and summary.get("env_steps_per_seed", 0) >= cell.config.env_steps_per_seed):
+    if (
+        summary is not None
+        and summary.get("status") == "completed"
+        and summary.get("env_steps_per_seed", 0) >= cell.config.env_steps_per_seed
+    ):
         return CellStatus("completed", steps, _final(summary), evaluated, resumable)
     return CellStatus("interrupted", steps, latest, evaluated, resumable)
 
@@ -384,11 +400,20 @@ def status_table(cells: Sequence[Cell]) -> str:
         status = cell_status(cell)
         state = status.state + (f" (pid {status.pid})" if status.state == "running" else "")
         reward = "-" if math.isnan(status.final_reward) else f"{status.final_reward:.1f}"
-        rows.append((cell.name, state, f"{status.env_steps:,}/{cell.config.env_steps_per_seed:,}",
-                     reward, "yes" if status.evaluated else "-"))
+        rows.append(
+            (
+                cell.name,
+                state,
+                f"{status.env_steps:,}/{cell.config.env_steps_per_seed:,}",
+                reward,
+                "yes" if status.evaluated else "-",
+            )
+        )
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-    lines = ["  ".join(text.ljust(w) if i < 2 else text.rjust(w) for i, (text, w) in enumerate(zip(row, widths)))
-             for row in rows]
+    lines = [
+        "  ".join(text.ljust(w) if i < 2 else text.rjust(w) for i, (text, w) in enumerate(zip(row, widths)))
+        for row in rows
+    ]
     counts = {s: sum(cell_status(c).state == s for c in cells) for s in STATES}
     return "\n".join(lines + ["", ", ".join(f"{n} {s}" for s, n in counts.items() if n)])
 
@@ -431,16 +456,23 @@ def run_local(executor, todo: Sequence[tuple[Cell, str]], parallel: int, poll_se
                 cell, step = waiting.pop(0)
                 job = executor.submit(CellJob(cell))
                 running.append((cell, job))
-                print(f"pi_jax.sweep: [{finished + len(running)}/{len(todo)}] {cell.name}: {step} "
-                      f"(log: {job.paths.stdout})", flush=True)
+                print(
+                    f"pi_jax.sweep: [{finished + len(running)}/{len(todo)}] {cell.name}: {step} "
+                    f"(log: {job.paths.stdout})",
+                    flush=True,
+                )
             time.sleep(poll_seconds)
             for cell, job in [r for r in running if r[1].done()]:
                 running.remove((cell, job))
                 finished += 1
                 print(f"pi_jax.sweep: {cell.name}: {_outcome(cell, job)}", flush=True)
     except KeyboardInterrupt:
-        print("\npi_jax.sweep: stopping; each running cell saves a checkpoint after its current chunk "
-              "(Ctrl-C again to stop at once). Run the same command to continue.", file=sys.stderr, flush=True)
+        print(
+            "\npi_jax.sweep: stopping; each running cell saves a checkpoint after its current chunk "
+            "(Ctrl-C again to stop at once). Run the same command to continue.",
+            file=sys.stderr,
+            flush=True,
+        )
         for _, job in running:
             job.cancel()
         wait_until_saved([cell for cell, _ in running])
@@ -474,15 +506,27 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", help="folder of the cells (default: the sweep file's 'out')")
     parser.add_argument("--steps", metavar="N", help="env steps per seed of every cell (default: the sweep file's)")
     parser.add_argument("--seeds", type=int, help="seeds per cell (default: the sweep file's)")
-    parser.add_argument("--executor", choices=("local", "slurm"), default="local",
-                        help="submitit executor: subprocesses here (default), or one SLURM job array")
-    parser.add_argument("--parallel", type=int,
-                        help="cells at once (default: 1 locally, every cell on SLURM)")
-    parser.add_argument("--timeout-min", type=int, default=24 * 60,
-                        help="time limit of one cell's job in minutes (default 1440); on SLURM a cell "
-                        "that reaches it saves its checkpoint and is requeued")
-    parser.add_argument("--slurm", action="append", default=[], metavar="KEY=VALUE",
-                        help="a SLURM parameter for submitit (repeatable), e.g. partition=gpu, gpus_per_node=1")
+    parser.add_argument(
+        "--executor",
+        choices=("local", "slurm"),
+        default="local",
+        help="submitit executor: subprocesses here (default), or one SLURM job array",
+    )
+    parser.add_argument("--parallel", type=int, help="cells at once (default: 1 locally, every cell on SLURM)")
+    parser.add_argument(
+        "--timeout-min",
+        type=int,
+        default=24 * 60,
+        help="time limit of one cell's job in minutes (default 1440); on SLURM a cell "
+        "that reaches it saves its checkpoint and is requeued",
+    )
+    parser.add_argument(
+        "--slurm",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a SLURM parameter for submitit (repeatable), e.g. partition=gpu, gpus_per_node=1",
+    )
     return parser
 
 
@@ -524,8 +568,10 @@ def main(argv: list[str] | None = None) -> int:
         with executor.batch():
             jobs = [executor.submit(CellJob(cell)) for cell, _ in todo]
         again = shlex.join(["python", "-m", "pi_jax.sweep", args.sweep, *(["--out", args.out] if args.out else [])])
-        print(f"pi_jax.sweep: submitted {len(jobs)} cells as SLURM job array {jobs[0].job_id.split('_')[0]} "
-              f"({parallel} at a time); follow them with: {again} --status")
+        print(
+            f"pi_jax.sweep: submitted {len(jobs)} cells as SLURM job array {jobs[0].job_id.split('_')[0]} "
+            f"({parallel} at a time); follow them with: {again} --status"
+        )
         return 0
     previous = signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops the sweep as Ctrl-C does
     try:

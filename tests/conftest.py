@@ -5,14 +5,32 @@ import os
 import pathlib
 import tempfile
 
-os.environ.setdefault(
-    "JAX_COMPILATION_CACHE_DIR", str(pathlib.Path(tempfile.gettempdir()) / "pi_jax_test_xla_cache")
-)
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(pathlib.Path(tempfile.gettempdir()) / "pi_jax_test_xla_cache"))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from pi_jax import config as config_lib  # noqa: E402
+
+
+def error_line(main, argv, capsys) -> str:
+    """A command's `main(argv)` must exit with status 2 and one line on stderr; returns that line."""
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    return err
+
+
+def assert_same_bits(tree, other):
+    """Every leaf of the two pytrees is equal, bit for bit."""
+    leaves, other_leaves = jax.tree.leaves(tree), jax.tree.leaves(other)
+    assert len(leaves) == len(other_leaves)
+    for a, b in zip(leaves, other_leaves):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
 @pytest.fixture(scope="session")

@@ -7,8 +7,24 @@ from pi_jax.bench import main
 
 def test_bench_runs_on_a_tiny_size_and_writes_json(tmp_path, capsys):
     out = tmp_path / "bench.json"
-    argv = ["--config", "tiny", "--env", "inverted_pendulum", "--seeds", "2", "--updates", "1",
-            "--physics-steps", "4", "--groups", "4", "--set", "max_ls_iterations=4", "--out", str(out)]
+    argv = [
+        "--config",
+        "tiny",
+        "--env",
+        "inverted_pendulum",
+        "--seeds",
+        "2",
+        "--updates",
+        "1",
+        "--physics-steps",
+        "4",
+        "--groups",
+        "4",
+        "--set",
+        "max_ls_iterations=4",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     result = json.loads(out.read_text())
     split = " on 2 devices" if result["devices"] == 2 else ""

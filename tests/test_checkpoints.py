@@ -3,11 +3,13 @@
 import hashlib
 import json
 import pathlib
+import re
 import shutil
 
 import jax
 import numpy as np
 import pytest
+from conftest import error_line
 
 import pi_jax
 from pi_jax.cli import main as train_main
@@ -20,7 +22,8 @@ def snapshot(run_dir: pathlib.Path) -> dict:
     """Every file of a run directory with its hash: to show nothing was changed."""
     return {
         str(p.relative_to(run_dir)): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(run_dir.rglob("*")) if p.is_file()
+        for p in sorted(run_dir.rglob("*"))
+        if p.is_file()
     }
 
 
@@ -56,8 +59,8 @@ def test_interrupt_and_resume_equals_one_go_bitwise(tiny_run, resumed_run):
 
 @pytest.mark.parametrize("policy_branch", ["all", "linear", "nonlinear", "lstm"])
 def test_load_policy_acts_like_the_trained_network(tiny_run, policy_branch):
-    from pi_jax.policy import weighted_mean, branch_weights
-    from pi_jax.ppo.trainer import normalize_observations
+    from pi_jax.acting import normalize_observations, weighted_mean
+    from pi_jax.policy import branch_weights
 
     run_dir, state, _ = tiny_run
     policy = pi_jax.load_policy(run_dir, seed=2, branch=policy_branch)
@@ -72,7 +75,11 @@ def test_load_policy_acts_like_the_trained_network(tiny_run, policy_branch):
         action, carry = policy(obs[t], carry)
         norm = normalize_observations(obs[t][None], stats)
         ref_carry, ref = weighted_mean(
-            policy.module, params["policy"], ref_carry, norm[None], np.zeros((1, 1), bool),
+            policy.module,
+            params["policy"],
+            ref_carry,
+            norm[None],
+            np.zeros((1, 1), bool),
             branch_weights("pi", policy_branch),
         )
         np.testing.assert_allclose(action, ref[0, 0], rtol=1e-5, atol=1e-6)
@@ -85,7 +92,9 @@ def test_pi_branch_actions_sum_to_the_whole_action(tiny_run):
     for branch in ("all", "linear", "nonlinear", "lstm"):
         policy = pi_jax.load_policy(run_dir, seed=1, branch=branch)
         actions[branch], _ = policy.batch(obs, policy.initial_carry(5))
-    np.testing.assert_allclose(actions["all"], actions["linear"] + actions["nonlinear"] + actions["lstm"], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(
+        actions["all"], actions["linear"] + actions["nonlinear"] + actions["lstm"], rtol=1e-5, atol=1e-6
+    )
     assert np.abs(actions["lstm"]).max() > 0
 
 
@@ -124,13 +133,6 @@ def test_evaluate_reports_every_branch_and_writes_eval_json(resumed_run, capsys)
     assert "lstm" in capsys.readouterr().out
 
 
-def exits_2(argv, main=train_main) -> str:
-    with pytest.raises(SystemExit) as info:
-        main(argv)
-    assert info.value.code == 2
-    return str(info.value)
-
-
 @pytest.fixture
 def copy_of_run(resumed_run, tmp_path):
     run_dir = tmp_path / "copy"
@@ -149,21 +151,18 @@ def copy_of_run(resumed_run, tmp_path):
 )
 def test_resume_with_a_contradicting_config_is_refused(copy_of_run, extra, message, capsys):
     before = snapshot(copy_of_run)
-    exits_2(["--resume", str(copy_of_run), *extra])
-    assert pytest.importorskip("re").search(message, capsys.readouterr().err)
+    assert re.search(message, error_line(train_main, ["--resume", str(copy_of_run), *extra], capsys))
     assert snapshot(copy_of_run) == before
 
 
 def test_resume_of_something_that_is_not_a_run(tmp_path, capsys):
-    exits_2(["--resume", str(tmp_path)])
-    assert "is not a pi_jax run directory" in capsys.readouterr().err
+    assert "is not a pi_jax run directory" in error_line(train_main, ["--resume", str(tmp_path)], capsys)
 
 
 def test_resume_without_checkpoints(copy_of_run, capsys):
     shutil.rmtree(copy_of_run / "checkpoints")
     before = snapshot(copy_of_run)
-    exits_2(["--resume", str(copy_of_run)])
-    assert "no checkpoint in" in capsys.readouterr().err
+    assert "no checkpoint in" in error_line(train_main, ["--resume", str(copy_of_run)], capsys)
     assert snapshot(copy_of_run) == before
 
 
@@ -182,10 +181,12 @@ def damage_checkpoint(run_dir: pathlib.Path, update: int, damage: str) -> None:
 def test_damaged_checkpoint_is_refused_naming_the_newest_readable_one(copy_of_run, damage, capsys):
     damage_checkpoint(copy_of_run, 4, damage)
     before = snapshot(copy_of_run)
-    exits_2(["--resume", str(copy_of_run), "--no-progress"])
-    err = capsys.readouterr().err
-    assert "checkpoints/4 cannot be read" in err and err.count("\n") == 1
-    assert f"the newest readable checkpoint is update 2: continue from it with --resume {copy_of_run} --from-update 2" in err
+    err = error_line(train_main, ["--resume", str(copy_of_run), "--no-progress"], capsys)
+    assert "checkpoints/4 cannot be read" in err
+    assert (
+        f"the newest readable checkpoint is update 2: continue from it with --resume {copy_of_run} --from-update 2"
+        in err
+    )
     assert snapshot(copy_of_run) == before
 
 
@@ -206,19 +207,16 @@ def test_resume_from_an_older_checkpoint_past_a_damaged_one(copy_of_run, tiny_ru
 
 
 def test_from_update_needs_resume_and_a_saved_update(copy_of_run, capsys):
-    exits_2(["--from-update", "2"])
-    assert "--from-update N needs --resume RUN_DIR" in capsys.readouterr().err
-    exits_2(["--resume", str(copy_of_run), "--from-update", "3"])
-    assert "no checkpoint for update 3" in capsys.readouterr().err
+    assert "--from-update N needs --resume RUN_DIR" in error_line(train_main, ["--from-update", "2"], capsys)
+    assert "no checkpoint for update 3" in error_line(
+        train_main, ["--resume", str(copy_of_run), "--from-update", "3"], capsys
+    )
 
 
 def test_evaluate_bad_inputs(copy_of_run, tmp_path, capsys):
-    exits_2([str(tmp_path)], main=evaluate_main)
-    assert "not a pi_jax run directory" in capsys.readouterr().err
-    exits_2([str(copy_of_run), "--seed", "9"], main=evaluate_main)
-    assert "seed 9 is not in this run" in capsys.readouterr().err
-    exits_2([str(copy_of_run), "--step", "3"], main=evaluate_main)
-    assert "no checkpoint for update 3" in capsys.readouterr().err
+    assert "not a pi_jax run directory" in error_line(evaluate_main, [str(tmp_path)], capsys)
+    assert "seed 9 is not in this run" in error_line(evaluate_main, [str(copy_of_run), "--seed", "9"], capsys)
+    assert "no checkpoint for update 3" in error_line(evaluate_main, [str(copy_of_run), "--step", "3"], capsys)
 
 
 def test_nan_stops_training_and_keeps_the_last_good_checkpoint(tiny_config, tmp_path, capsys):
@@ -243,9 +241,20 @@ def test_sigterm_saves_and_the_cli_resumes(tmp_path):
 
     root = pathlib.Path(__file__).resolve().parent.parent
     run_dir = tmp_path / "run"
-    cmd = [sys.executable, "train.py", "--config", "tiny", "--run-dir", str(run_dir), "--no-progress",
-           "--set", "total_steps=64000"]
-    proc = subprocess.Popen(cmd, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env={**os.environ})
+    cmd = [
+        sys.executable,
+        "train.py",
+        "--config",
+        "tiny",
+        "--run-dir",
+        str(run_dir),
+        "--no-progress",
+        "--set",
+        "total_steps=64000",
+    ]
+    proc = subprocess.Popen(
+        cmd, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env={**os.environ}
+    )
     metrics = run_dir / "metrics.csv"
     deadline = time.time() + 300
     while time.time() < deadline and (not metrics.exists() or len(metrics.read_text().splitlines()) < 3):
@@ -264,8 +273,13 @@ def test_sigterm_saves_and_the_cli_resumes(tmp_path):
 
     # Resume, shortening the run so that it ends soon after the checkpoint.
     steps = (stopped_at + 2) * 64
-    done = subprocess.run([sys.executable, "train.py", "--resume", str(run_dir), "--steps", str(steps), "--no-progress"],
-                          cwd=root, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [sys.executable, "train.py", "--resume", str(run_dir), "--steps", str(steps), "--no-progress"],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["status"] == "completed" and summary["updates"] == stopped_at + 2
@@ -277,8 +291,8 @@ def test_sigterm_saves_and_the_cli_resumes(tmp_path):
 def test_save_then_load_gives_the_same_actions_for_every_policy(tiny_config, tmp_path, policy_name):
     """(`pi` is covered above on a trained run.) Perturbed params and stats, saved and loaded."""
     from pi_jax import checkpoints
+    from pi_jax.acting import normalize_observations
     from pi_jax.experiment import build_program, seed_keys
-    from pi_jax.ppo.trainer import normalize_observations
 
     config = tiny_config.replace(policy=policy_name)
     program = build_program(config)
@@ -299,8 +313,9 @@ def test_save_then_load_gives_the_same_actions_for_every_policy(tiny_config, tmp
     module = program.trainer.policy
     params = jax.tree.map(lambda x: x[1], state.params)
     stats = jax.tree.map(lambda x: x[1], state.obs_stats)
-    _, expected = module.apply(params["policy"], module.initial_carry((6,)),
-                               normalize_observations(obs, stats)[None], np.zeros((1, 6), bool))
+    _, expected = module.apply(
+        params["policy"], module.initial_carry((6,)), normalize_observations(obs, stats)[None], np.zeros((1, 6), bool)
+    )
     np.testing.assert_allclose(actions, expected[0], rtol=1e-5, atol=1e-6)
     with pytest.raises(ConfigError, match=f"branch 'lstm' is not available for policy '{policy_name}'"):
         pi_jax.load_policy(run_dir, branch="lstm")

@@ -4,12 +4,13 @@ import csv
 import json
 import math
 import os
+import pathlib
 import subprocess
 import sys
-import pathlib
 
 import pytest
 import yaml
+from conftest import error_line
 
 from pi_jax.cli import main
 
@@ -29,15 +30,12 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, message, capsys):
-    with pytest.raises(SystemExit) as info:
-        main(argv)
-    assert info.value.code == 2
-    err = capsys.readouterr().err
-    assert message in err
-    assert err.count("\n") == 1
+    assert message in error_line(main, argv, capsys)
 
 
-@pytest.mark.parametrize("text, steps", [("3e6", 3_000_000), ("2_000_000", 2_000_000), ("2000000", 2_000_000), ("2.5e3", 2500)])
+@pytest.mark.parametrize(
+    "text, steps", [("3e6", 3_000_000), ("2_000_000", 2_000_000), ("2000000", 2_000_000), ("2.5e3", 2500)]
+)
 def test_steps_are_read_as_people_write_them(text, steps):
     from pi_jax.cli import build_parser, resolve_config
 
@@ -46,26 +44,23 @@ def test_steps_are_read_as_people_write_them(text, steps):
 
 @pytest.mark.parametrize("text", ["1e-3", "2.5", "two", "inf"])
 def test_steps_that_are_not_a_whole_number_are_refused(text, capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["--steps", text])
-    assert info.value.code == 2
-    err = capsys.readouterr().err
+    err = error_line(main, ["--steps", text], capsys)
     assert f"--steps expects a whole number of env steps (2000000, 2_000_000 or 2e6), got '{text}'" in err
-    assert err.count("\n") == 1
 
 
 def test_existing_run_dir_is_refused(tmp_path, capsys):
     (tmp_path / "metrics.csv").write_text("precious\n")
-    with pytest.raises(SystemExit) as info:
-        main(["--run-dir", str(tmp_path)])
-    assert info.value.code == 2
-    assert "already exists" in capsys.readouterr().err
+    assert "already exists" in error_line(main, ["--run-dir", str(tmp_path)], capsys)
     assert (tmp_path / "metrics.csv").read_text() == "precious\n"
 
 
 def test_bad_input_fails_before_importing_jax():
     """The error comes from the real script, fast: nothing is compiled or even imported."""
-    code = "import sys, runpy; sys.argv = ['train.py', '--env', 'pong']\ntry:\n  runpy.run_path('train.py', run_name='__main__')\nexcept SystemExit as e:\n  print('jax' in sys.modules, e.code)"
+    code = (
+        "import sys, runpy; sys.argv = ['train.py', '--env', 'pong']\n"
+        "try:\n  runpy.run_path('train.py', run_name='__main__')\n"
+        "except SystemExit as e:\n  print('jax' in sys.modules, e.code)"
+    )
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert out.stdout.split() == ["False", "2"], out.stderr
 
@@ -74,7 +69,11 @@ def test_tiny_run_writes_config_metrics_summary_and_tensorboard(tiny_config, tmp
     run_dir = tmp_path / "run"
     proc = subprocess.run(
         [sys.executable, "train.py", "--config", "tiny", "--run-dir", str(run_dir), "--no-progress"],
-        cwd=ROOT, capture_output=True, text=True, timeout=600, env={**os.environ},
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ},
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     # mujoco-mjx's probe for Warp and XLA's AOT-loader feature check are silenced (pi_jax.quiet).

@@ -54,4 +54,3 @@ def test_time_limit_truncates_resets_and_keeps_the_final_observation():
     np.testing.assert_allclose(obs[2], first.obs, atol=1e-6)
     assert float(jnp.abs(info.final_obs[2] - first.obs).max()) > 1e-6
     np.testing.assert_allclose(info.final_obs[0], obs[0], atol=1e-6)
-

@@ -20,7 +20,9 @@ def mlp(n_in, hidden, n_out, out_bias=True):
 
 def lstm_branch(n_in, hidden, layers, head):
     # OptimizedLSTMCell: 4 gates; input kernels without bias, hidden kernels with bias.
-    cells = sum(4 * (dense(n_in if l == 0 else hidden, hidden, False) + dense(hidden, hidden)) for l in range(layers))
+    cells = sum(
+        4 * (dense(n_in if layer == 0 else hidden, hidden, False) + dense(hidden, hidden)) for layer in range(layers)
+    )
     return cells + mlp(hidden, [head], ACT)
 
 
@@ -96,9 +98,7 @@ def test_lstm_carry_resets_at_episode_start():
     assert float(jnp.abs(mean[:3] - mean_other[:3]).max()) > 1e-4  # the past does matter...
     np.testing.assert_allclose(mean[3:], mean_other[3:], rtol=1e-6, atol=1e-6)  # ...not across a reset
     # A carry coming from outside is also discarded at a start.
-    _, from_random_carry = module.apply(
-        params, jax.tree.map(lambda c: c + 1.0, carry), obs, starts
-    )
+    _, from_random_carry = module.apply(params, jax.tree.map(lambda c: c + 1.0, carry), obs, starts)
     np.testing.assert_allclose(mean, from_random_carry, rtol=1e-6, atol=1e-6)
 
 

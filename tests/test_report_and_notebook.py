@@ -2,15 +2,15 @@
 
 import csv
 import json
-import math
 import os
 import pathlib
 import shutil
 
 import numpy as np
-import pytest
+from conftest import error_line
 
-from pi_jax.report import write_report, main as report_main
+from pi_jax.report import main as report_main
+from pi_jax.report import write_report
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -20,7 +20,9 @@ def by_hand(run_dir):
     with open(run_dir / "metrics.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     seeds = sorted({r["seed"] for r in rows})
-    return {s: np.mean([float(r["episode_return"]) for r in rows if r["seed"] == s and r["episode_return"]]) for s in seeds}
+    return {
+        s: np.mean([float(r["episode_return"]) for r in rows if r["seed"] == s and r["episode_return"]]) for s in seeds
+    }
 
 
 def test_report_of_two_runs(tiny_run, tmp_path):
@@ -31,7 +33,7 @@ def test_report_of_two_runs(tiny_run, tmp_path):
     config_text = (mlp_dir / "config.yaml").read_text().replace("policy: pi", "policy: mlp")
     (mlp_dir / "config.yaml").write_text(config_text)
     lines = (mlp_dir / "metrics.csv").read_text().splitlines()
-    kept = [lines[0]] + [l for l in lines[1:] if l.split(",")[2] == "1" and int(l.split(",")[0]) <= 3]
+    kept = [lines[0]] + [row for row in lines[1:] if row.split(",")[2] == "1" and int(row.split(",")[0]) <= 3]
     (mlp_dir / "metrics.csv").write_text("\n".join(kept) + "\n")
     (mlp_dir / "summary.json").unlink()
 
@@ -56,7 +58,9 @@ def relabelled(run_dir, out, env, policy, final_rewards):
     """A copy of a run as another task and policy, with the given final reward per seed."""
     shutil.copytree(run_dir, out, ignore=shutil.ignore_patterns("checkpoints", "tensorboard"))
     text = (out / "config.yaml").read_text()
-    (out / "config.yaml").write_text(text.replace("env: inverted_pendulum", f"env: {env}").replace("policy: pi", f"policy: {policy}"))
+    (out / "config.yaml").write_text(
+        text.replace("env: inverted_pendulum", f"env: {env}").replace("policy: pi", f"policy: {policy}")
+    )
     summary = json.loads((out / "summary.json").read_text())
     for seed, value in zip(("1", "2"), final_rewards):
         summary["per_seed"][seed]["final_reward"] = value
@@ -69,9 +73,19 @@ def test_report_beside_the_paper_marks_where_pi_beats_both(tiny_run, tmp_path):
     runs = [relabelled(tiny_run[0], tmp_path / p, "hopper", p, v) for p, v in finals.items()]
     result = write_report(runs, tmp_path / "out", paper=True)
     assert result["header"] == [
-        "task", "average: pi", "average: scn", "average: mlp",
-        "paper average: pi", "paper average: scn", "paper average: mlp",
-        "final: pi", "final: scn", "final: mlp", "paper final: pi", "paper final: scn", "paper final: mlp",
+        "task",
+        "average: pi",
+        "average: scn",
+        "average: mlp",
+        "paper average: pi",
+        "paper average: scn",
+        "paper average: mlp",
+        "final: pi",
+        "final: scn",
+        "final: mlp",
+        "paper final: pi",
+        "paper final: scn",
+        "paper final: mlp",
     ]
     (row,) = result["rows"]
     assert row[0] == "hopper" and row[4:7] == ["1961", "1854", "1646"] and row[10:13] == ["2274", "2272", "1449"]
@@ -104,9 +118,7 @@ def test_report_notes_runs_made_with_different_library_versions(tiny_run, tmp_pa
 
 
 def test_report_cli_bad_dir_and_empty_run(tiny_run, tmp_path, capsys):
-    with pytest.raises(SystemExit) as info:
-        report_main([str(tmp_path)])
-    assert info.value.code == 2 and "not a pi_jax run directory" in capsys.readouterr().err
+    assert "not a pi_jax run directory" in error_line(report_main, [str(tmp_path)], capsys)
     empty = tmp_path / "empty"
     empty.mkdir()
     shutil.copy(tiny_run[0] / "config.yaml", empty)
@@ -125,7 +137,9 @@ def test_notebook_runs_top_to_bottom(tmp_path):
     os.environ["PI_JAX_NOTEBOOK_TINY"] = "1"
     os.environ["PI_JAX_NOTEBOOK_RUNS"] = str(tmp_path)
     try:
-        nbclient.NotebookClient(nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(ROOT)}}).execute()
+        nbclient.NotebookClient(
+            nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(ROOT)}}
+        ).execute()
     finally:
         del os.environ["PI_JAX_NOTEBOOK_TINY"], os.environ["PI_JAX_NOTEBOOK_RUNS"]
     text = "\n".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))

@@ -15,8 +15,10 @@ import time
 
 import pytest
 import yaml
+from conftest import error_line
 
-from pi_jax import cli, config as config_lib
+from pi_jax import cli
+from pi_jax import config as config_lib
 from pi_jax.config import ConfigError
 from pi_jax.run_dir import exclusive, holder, read_metrics, saved_updates
 from pi_jax.sweep import load_sweep, main
@@ -30,8 +32,13 @@ def write_sweep(path: pathlib.Path, **spec) -> pathlib.Path:
 
 
 def sweep(*args, timeout=900) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "pi_jax.sweep", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "pi_jax.sweep", *map(str, args)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 def metric_rows(run_dir: pathlib.Path) -> list[tuple]:
@@ -57,32 +64,33 @@ def metric_rows(run_dir: pathlib.Path) -> list[tuple]:
 )
 def test_bad_sweep_files_exit_2_with_one_line(spec, message, tmp_path, capsys):
     path = write_sweep(tmp_path / "bad.yaml", **spec)
-    with pytest.raises(SystemExit) as info:
-        main([str(path), "--dry-run"])
-    assert info.value.code == 2
-    err = capsys.readouterr().err
-    assert message in err
-    assert err.count("\n") == 1
+    assert message in error_line(main, [str(path), "--dry-run"], capsys)
 
 
 def test_missing_sweep_file_names_the_known_ones(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["no_such_sweep", "--status"])
-    assert info.value.code == 2
-    assert "no such file (sweeps in configs/sweeps: " in capsys.readouterr().err
+    assert "no such file (sweeps in configs/sweeps: " in error_line(main, ["no_such_sweep", "--status"], capsys)
 
 
 def test_a_union_of_grids_names_every_varied_key_and_each_command_rebuilds_its_config(tmp_path):
     path = write_sweep(
-        tmp_path / "ablations.yaml", base="paper", out=str(tmp_path / "out"), seeds=3, steps="1e5",
+        tmp_path / "ablations.yaml",
+        base="paper",
+        out=str(tmp_path / "out"),
+        seeds=3,
+        steps="1e5",
         set={"num_envs": 64},
-        grid=[{"env": ["hopper"], "policy": ["linear", "lstm"]},
-              {"env": ["hopper"], "policy": ["pi"], "lstm_hidden_size": [128]},
-              {"env": ["swimmer"], "nonlinear_hidden_sizes": [[32, 32]]}],
+        grid=[
+            {"env": ["hopper"], "policy": ["linear", "lstm"]},
+            {"env": ["hopper"], "policy": ["pi"], "lstm_hidden_size": [128]},
+            {"env": ["swimmer"], "nonlinear_hidden_sizes": [[32, 32]]},
+        ],
     )
     cells = load_sweep(str(path)).cells
     assert [c.name for c in cells] == [
-        "hopper-linear", "hopper-lstm", "hopper-pi-lstm_hidden_size=128", "swimmer-pi-nonlinear_hidden_sizes=32,32",
+        "hopper-linear",
+        "hopper-lstm",
+        "hopper-pi-lstm_hidden_size=128",
+        "swimmer-pi-nonlinear_hidden_sizes=32,32",
     ]
     for cell in cells:
         assert cell.run_dir == tmp_path / "out" / cell.name
@@ -99,15 +107,27 @@ def test_the_shipped_sweeps_are_the_papers_table_and_ablations():
     table = load_sweep("table1").cells
     assert [c.name for c in table[:3]] == ["hopper-pi", "hopper-scn", "hopper-mlp"]
     assert {c.config.env for c in table} == {
-        "ant", "halfcheetah", "hopper", "humanoid", "reacher", "swimmer", "walker2d"}
+        "ant",
+        "halfcheetah",
+        "hopper",
+        "humanoid",
+        "reacher",
+        "swimmer",
+        "walker2d",
+    }
     assert len(table) == 21
     paper = config_lib.load("paper")
     for cell in table:
         assert cell.config.seeds == 5 and cell.config.total_steps == 2_000_000
         assert cell.config.replace(env=paper.env, policy=paper.policy, backend=paper.backend) == paper
     ablations = {c.name: c.config for c in load_sweep("ablations").cells}
-    assert {"hopper-linear", "hopper-nonlinear", "hopper-lstm", "hopper-pi-lstm_hidden_size=128",
-            "hopper-pi-lstm_layers=2"} <= set(ablations)
+    assert {
+        "hopper-linear",
+        "hopper-nonlinear",
+        "hopper-lstm",
+        "hopper-pi-lstm_hidden_size=128",
+        "hopper-pi-lstm_layers=2",
+    } <= set(ablations)
     assert ablations["hopper-pi-lstm_layers=2"].lstm_layers == 2
 
 
@@ -166,23 +186,28 @@ def test_the_same_command_again_runs_nothing_and_status_shows_each_cell(tiny_gri
 
 def test_a_cell_that_holds_another_config_is_refused_before_anything_runs(tiny_grid, tmp_path):
     out, _ = tiny_grid
-    changed = write_sweep(tmp_path / "changed.yaml", base="tiny", out=str(out), set={"learning_rate": 1e-3},
-                          grid={"policy": ["pi", "mlp"], "checkpoint_every": [1, 2]})
+    changed = write_sweep(
+        tmp_path / "changed.yaml",
+        base="tiny",
+        out=str(out),
+        set={"learning_rate": 1e-3},
+        grid={"policy": ["pi", "mlp"], "checkpoint_every": [1, 2]},
+    )
     result = sweep(changed, "--dry-run")
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1
-    assert ("cell inverted_pendulum-pi-checkpoint_every=1: " in result.stderr
-            and "holds a run with learning_rate=0.0003, but the sweep asks for learning_rate=0.001" in result.stderr)
+    assert (
+        "cell inverted_pendulum-pi-checkpoint_every=1: " in result.stderr
+        and "holds a run with learning_rate=0.0003, but the sweep asks for learning_rate=0.001" in result.stderr
+    )
 
 
 def test_a_locked_run_directory_is_refused_by_train(tiny_grid, capsys):
     out, _ = tiny_grid
     run = out / "inverted_pendulum-pi-checkpoint_every=1"
     with exclusive(run):
-        with pytest.raises(SystemExit) as info:
-            cli.main(["--resume", str(run), "--steps", "512", "--no-progress"])
-    assert info.value.code == 2
-    assert f"is being trained by another process (pid {os.getpid()})" in capsys.readouterr().err
+        err = error_line(cli.main, ["--resume", str(run), "--steps", "512", "--no-progress"], capsys)
+    assert f"is being trained by another process (pid {os.getpid()})" in err
 
 
 def test_a_cell_killed_with_sigkill_continues_from_its_checkpoint(tmp_path):
@@ -193,8 +218,13 @@ def test_a_cell_killed_with_sigkill_continues_from_its_checkpoint(tmp_path):
     whole = write_sweep(tmp_path / "whole.yaml", out=str(tmp_path / "whole"), **spec)
     run = tmp_path / "killed" / "inverted_pendulum-pi"
 
-    first = subprocess.Popen([sys.executable, "-m", "pi_jax.sweep", str(killed)], cwd=ROOT,
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    first = subprocess.Popen(
+        [sys.executable, "-m", "pi_jax.sweep", str(killed)],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     deadline = time.monotonic() + 600
     while not saved_updates(run) and first.poll() is None and time.monotonic() < deadline:
         time.sleep(0.005)

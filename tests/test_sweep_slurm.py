@@ -77,9 +77,18 @@ def slurm(tmp_path_factory):
     host = socket.gethostname()
     (folder / "slurm.conf").write_text(slurm_conf(folder, host))
     env = {**os.environ, "SLURM_CONF": str(folder / "slurm.conf")}
-    subprocess.run(["munged", "--force", f"--key-file={key}", f"--socket={folder}/munge.socket",
-                    f"--pid-file={folder}/munged.pid", f"--log-file={folder}/munged.log",
-                    f"--seed-file={folder}/munge.seed"], check=True)
+    subprocess.run(
+        [
+            "munged",
+            "--force",
+            f"--key-file={key}",
+            f"--socket={folder}/munge.socket",
+            f"--pid-file={folder}/munged.pid",
+            f"--log-file={folder}/munged.log",
+            f"--seed-file={folder}/munge.seed",
+        ],
+        check=True,
+    )
     subprocess.run(["slurmctld", "-f", env["SLURM_CONF"]], check=True, env=env)
     subprocess.run(["slurmd", "-f", env["SLURM_CONF"]], check=True, env=env)
     try:
@@ -109,8 +118,14 @@ def wait_for_queue_to_empty(env, timeout=600.0) -> None:
 
 
 def sweep(env, *args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "pi_jax.sweep", *map(str, args)], cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "pi_jax.sweep", *map(str, args)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def test_a_grid_is_one_job_array_whose_cells_complete(slurm, tmp_path):
@@ -122,10 +137,14 @@ def test_a_grid_is_one_job_array_whose_cells_complete(slurm, tmp_path):
     assert array, submitted.stdout
     (script,) = (tmp_path / "out" / ".submitit").glob("*_submission.sh")
     text = script.read_text()
-    assert "#SBATCH --array=0-1%2" in text and "#SBATCH --signal=USR2@90" in text and "#SBATCH --cpus-per-task=1" in text
+    assert (
+        "#SBATCH --array=0-1%2" in text and "#SBATCH --signal=USR2@90" in text and "#SBATCH --cpus-per-task=1" in text
+    )
     wait_for_queue_to_empty(slurm)
     status = sweep(slurm, path, "--status").stdout
-    assert "2 completed" in status, status + "".join(p.read_text() for p in (tmp_path / "out" / ".submitit").glob("*.out"))
+    assert "2 completed" in status, status + "".join(
+        p.read_text() for p in (tmp_path / "out" / ".submitit").glob("*.out")
+    )
     for policy in ("pi", "mlp"):
         assert (tmp_path / "out" / f"inverted_pendulum-{policy}" / "eval.json").is_file()
 
@@ -134,8 +153,17 @@ def test_a_warned_job_saves_is_requeued_and_resumes_where_it_stopped(slurm, tmp_
     """SLURM's warning signal (USR2, submitit's `--signal`) before a time limit or a preemption."""
     out = tmp_path / "out"
     path = tmp_path / "long.yaml"
-    path.write_text(yaml.safe_dump({"base": "tiny", "out": str(out), "steps": 64 * 400,
-                                    "set": {"checkpoint_every": 4}, "grid": {"policy": ["mlp"]}}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "base": "tiny",
+                "out": str(out),
+                "steps": 64 * 400,
+                "set": {"checkpoint_every": 4},
+                "grid": {"policy": ["mlp"]},
+            }
+        )
+    )
     run = out / "inverted_pendulum-mlp"
     submitted = sweep(slurm, path, "--executor", "slurm")
     assert submitted.returncode == 0, submitted.stderr

@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import assert_same_bits
 
 from pi_jax.envs import Env
 from pi_jax.experiment import build_program, seed_keys, train
@@ -39,12 +40,6 @@ def test_loss_replays_the_rollout_exactly(tiny_config):
     assert bool(traj.truncations.any()) and bool(traj.terminations.any())
     assert float(jnp.abs(carry[0][1]).max()) > 1e-3  # a real, non-zero carry was carried over
     np.testing.assert_allclose(replayed, traj.log_probs, rtol=1e-5, atol=1e-5)
-
-
-def assert_same_bits(tree, other):
-    """Every leaf of the two pytrees is equal, bit for bit."""
-    for a, b in zip(jax.tree.leaves(tree), jax.tree.leaves(other)):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
 @pytest.fixture(scope="module")
@@ -117,9 +112,16 @@ def test_pi_learns_inverted_pendulum(tmp_path):
 
     config = config_lib.from_dict(
         {
-            "env": "inverted_pendulum", "policy": "pi", "seeds": 1, "total_steps": 40_000,
-            "num_envs": 16, "rollout_length": 64, "num_minibatches": 4, "num_epochs": 4,
-            "learning_rate": 1e-3, "updates_per_chunk": 10,
+            "env": "inverted_pendulum",
+            "policy": "pi",
+            "seeds": 1,
+            "total_steps": 40_000,
+            "num_envs": 16,
+            "rollout_length": 64,
+            "num_minibatches": 4,
+            "num_epochs": 4,
+            "learning_rate": 1e-3,
+            "updates_per_chunk": 10,
         }
     )
     _, summary = train(config, tmp_path / "run", progress=False, tensorboard=False)

@@ -7,7 +7,6 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-
 from pi_jax.config import Config
 
 
@@ -85,9 +84,7 @@ def ppo_loss(
     values = value_apply(params["value"], batch.obs)
     value_error = jnp.square(values - batch.returns)
     if config.clip_value_loss:
-        clipped_values = batch.values + jnp.clip(
-            values - batch.values, -config.clip_epsilon, config.clip_epsilon
-        )
+        clipped_values = batch.values + jnp.clip(values - batch.values, -config.clip_epsilon, config.clip_epsilon)
         value_error = jnp.maximum(value_error, jnp.square(clipped_values - batch.returns))
     value_loss = 0.5 * value_error.mean()
 

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Any, Callable, NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 from flax import struct
 
+from pi_jax.acting import policy_mean, step_envs
 from pi_jax.envs import Env, EnvState
 from pi_jax.ppo.losses import gaussian
 
@@ -39,6 +41,11 @@ class Trajectory(NamedTuple):
     episode_lengths: jax.Array
     """Return and length of the episode that ended at this step (0 where none did)."""
 
+    @property
+    def dones(self) -> jax.Array:
+        """bool: an episode ended at this step, by termination or by the time limit."""
+        return jnp.logical_or(self.terminations, self.truncations)
+
 
 class ActorState(NamedTuple):
     """What acting carries from step to step, [N, ...] each."""
@@ -66,20 +73,16 @@ def collect_rollout(
 
     def step(actor: ActorState, step_key: jax.Array):
         obs = actor.env_state.obs
-        carry, mean = policy_apply(
-            params["policy"], actor.carry, normalize(obs)[None], actor.starts[None]
-        )
-        dist = gaussian(mean[0], params["log_std"])
+        carry, mean = policy_mean(policy_apply, params["policy"], actor.carry, normalize(obs), actor.starts)
+        dist = gaussian(mean, params["log_std"])
         actions = dist.sample(step_key)
         log_probs = dist.log_prob(actions).sum(-1)
-        env_state, info = jax.vmap(env.step)(actor.env_state, jnp.clip(actions, -1.0, 1.0))
+        env_state, info = step_envs(env, actor.env_state, actions)
 
-        done = jnp.logical_or(info.terminated, info.truncated)
+        done = info.done
         returns = actor.counters.returns + info.reward
         lengths = actor.counters.lengths + 1
-        counters = EpisodeCounters(
-            returns=jnp.where(done, 0.0, returns), lengths=jnp.where(done, 0, lengths)
-        )
+        counters = EpisodeCounters(returns=jnp.where(done, 0.0, returns), lengths=jnp.where(done, 0, lengths))
         record = Trajectory(
             obs=obs,
             starts=actor.starts,

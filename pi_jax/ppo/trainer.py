@@ -16,17 +16,22 @@ Metrics are reduced inside the program to a handful of scalars per update.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import optax
+
 from pi_jax import quiet  # noqa: F401  (before brax: drops known, harmless messages)
+
+# isort: split
 from brax.training.acme import running_statistics, specs
 from flax import struct
 
+from pi_jax.acting import normalize_observations
 from pi_jax.config import Config
-from pi_jax.envs import Env, EnvState
+from pi_jax.envs import Env
 from pi_jax.networks import make_policy, make_value
 from pi_jax.ppo.gae import compute_gae
 from pi_jax.ppo.losses import Minibatch, ppo_loss
@@ -35,15 +40,7 @@ from pi_jax.ppo.rollout import ActorState, EpisodeCounters, Trajectory, collect_
 RECENT_EPISODES = 10
 """How many finished training episodes `final_reward` averages."""
 
-OBS_CLIP = 10.0
 REWARD_CLIP = 10.0
-
-
-def normalize_observations(obs: jax.Array, obs_stats, enabled: bool = True) -> jax.Array:
-    """What the networks see: (obs - mean) / std, clipped to +-OBS_CLIP; `obs` [..., obs_size]."""
-    if not enabled:
-        return obs
-    return running_statistics.normalize(obs, obs_stats, max_abs_value=OBS_CLIP)
 
 
 @struct.dataclass
@@ -114,9 +111,7 @@ class PPOTrainer:
         return TrainState(
             params=params,
             opt_state=self.optimizer.init(params),
-            obs_stats=running_statistics.init_state(
-                specs.Array((self.env.observation_size,), jnp.float32)
-            ),
+            obs_stats=running_statistics.init_state(specs.Array((self.env.observation_size,), jnp.float32)),
             return_stats=running_statistics.init_state(specs.Array((), jnp.float32)),
             discounted_return=jnp.zeros((n,)),
             actor=actor,
@@ -135,7 +130,7 @@ class PPOTrainer:
         rewards = traj.rewards * self.config.reward_scale
         if not self.config.normalize_rewards:
             return rewards, state.return_stats, state.discounted_return
-        done = jnp.logical_or(traj.terminations, traj.truncations)
+        done = traj.dones
 
         def accumulate(discounted, step):
             reward, ended = step
@@ -149,7 +144,7 @@ class PPOTrainer:
 
     def record_episodes(self, state: TrainState, traj: Trajectory):
         """Pushes the episodes finished in `traj` into the recent-returns ring buffer."""
-        done = jnp.logical_or(traj.terminations, traj.truncations).reshape(-1)
+        done = traj.dones.reshape(-1)
         returns = traj.episode_returns.reshape(-1)
         slot = (state.episodes_finished + jnp.cumsum(done) - 1) % RECENT_EPISODES
         slot = jnp.where(done, slot, RECENT_EPISODES)  # out of range: dropped
@@ -159,9 +154,7 @@ class PPOTrainer:
     def _minibatch_step(self, carry, batch: Minibatch):
         params, opt_state = carry
         grad_fn = jax.value_and_grad(ppo_loss, has_aux=True)
-        (loss, diagnostics), grads = grad_fn(
-            params, batch, self.policy.apply, self.value.apply, self.config
-        )
+        (loss, diagnostics), grads = grad_fn(params, batch, self.policy.apply, self.value.apply, self.config)
         updates, opt_state = self.optimizer.update(grads, opt_state, params)
         params = optax.apply_updates(params, updates)
         return (params, opt_state), {"loss": loss, **diagnostics}
@@ -169,23 +162,15 @@ class PPOTrainer:
     def _epoch(self, carry, key, data: Minibatch):
         """One pass over the rollout in minibatches of whole environment sequences."""
         c = self.config
-        order = jax.random.permutation(key, c.num_envs).reshape(
-            c.num_minibatches, c.envs_per_minibatch
-        )
+        order = jax.random.permutation(key, c.num_envs).reshape(c.num_minibatches, c.envs_per_minibatch)
 
         def take(envs):
             return Minibatch(
                 carry=jax.tree.map(lambda x: x[envs], data.carry),
-                **{
-                    name: getattr(data, name)[:, envs]
-                    for name in Minibatch._fields
-                    if name != "carry"
-                },
+                **{name: getattr(data, name)[:, envs] for name in Minibatch._fields if name != "carry"},
             )
 
-        return jax.lax.scan(
-            lambda carry, envs: self._minibatch_step(carry, take(envs)), carry, order
-        )
+        return jax.lax.scan(lambda carry, envs: self._minibatch_step(carry, take(envs)), carry, order)
 
     # --------------------------------------------------------------- update
     def collect(self, state: TrainState) -> tuple[TrainState, Minibatch, jax.Array, dict[str, jax.Array]]:
@@ -198,36 +183,48 @@ class PPOTrainer:
         c = self.config
         key, reset_key, rollout_key, epoch_key = jax.random.split(state.key, 4)
         actor = state.actor._replace(
-            env_state=jax.vmap(self.env.resample_reset)(
-                state.actor.env_state, jax.random.split(reset_key, c.num_envs)
-            )
+            env_state=jax.vmap(self.env.resample_reset)(state.actor.env_state, jax.random.split(reset_key, c.num_envs))
         )
         normalize = lambda obs: self.normalize(state.obs_stats, obs)  # noqa: E731
         actor, traj = collect_rollout(
-            self.env, self.policy.apply, normalize, state.params, actor, rollout_key,
+            self.env,
+            self.policy.apply,
+            normalize,
+            state.params,
+            actor,
+            rollout_key,
             c.rollout_length,
         )
         obs = normalize(traj.obs)
         next_obs = normalize(traj.final_obs)
         obs_stats = (
-            running_statistics.update(state.obs_stats, traj.obs)
-            if c.normalize_observations
-            else state.obs_stats
+            running_statistics.update(state.obs_stats, traj.obs) if c.normalize_observations else state.obs_stats
         )
         rewards, return_stats, discounted_return = self.scale_rewards(state, traj)
 
         values = self.value.apply(state.params["value"], obs)
         next_values = self.value.apply(state.params["value"], next_obs)
         advantages, returns = compute_gae(
-            rewards, values, next_values, traj.terminations, traj.truncations,
-            c.gamma, c.gae_lambda,
+            rewards,
+            values,
+            next_values,
+            traj.terminations,
+            traj.truncations,
+            c.gamma,
+            c.gae_lambda,
         )
         data = Minibatch(
-            carry=state.actor.carry, obs=obs, starts=traj.starts, actions=traj.actions,
-            log_probs=traj.log_probs, values=values, advantages=advantages, returns=returns,
+            carry=state.actor.carry,
+            obs=obs,
+            starts=traj.starts,
+            actions=traj.actions,
+            log_probs=traj.log_probs,
+            values=values,
+            advantages=advantages,
+            returns=returns,
         )
         recent_returns, episodes_finished = self.record_episodes(state, traj)
-        done = jnp.logical_or(traj.terminations, traj.truncations)
+        done = traj.dones
         finished = done.sum(dtype=jnp.int32)
         metrics = {
             "episodes": finished,
@@ -255,9 +252,7 @@ class PPOTrainer:
             (state.params, state.opt_state),
             jax.random.split(epoch_key, self.config.num_epochs),
         )
-        new_state = state.replace(
-            params=params, opt_state=opt_state, update_count=state.update_count + 1
-        )
+        new_state = state.replace(params=params, opt_state=opt_state, update_count=state.update_count + 1)
         return new_state, {**jax.tree.map(jnp.mean, losses), "log_std": params["log_std"].mean()}
 
     def collect_seeds(self, states: TrainState):
@@ -279,6 +274,7 @@ class PPOTrainer:
         (a `lax.cond` per slot would too, but slows every update down).
         Returns (states, metrics [S, updates_per_chunk]); skipped slots' metrics are 0.
         """
+
         @jax.jit  # traced once: `eval_shape` below and the loop body share the trace
         def update_all(states):
             states, data, epoch_keys, rollout_metrics = self.collect_seeds(states)
@@ -286,9 +282,7 @@ class PPOTrainer:
             return states, {**rollout_metrics, **learn_metrics}
 
         metric_shapes = jax.eval_shape(update_all, states)[1]
-        metrics = jax.tree.map(
-            lambda s: jnp.zeros((*s.shape, self.config.updates_per_chunk), s.dtype), metric_shapes
-        )
+        metrics = jax.tree.map(lambda s: jnp.zeros((*s.shape, self.config.updates_per_chunk), s.dtype), metric_shapes)
 
         def update_slot(index, carry):
             states, metrics = carry
