@@ -1,4 +1,4 @@
-"""The PPO loss for a minibatch of whole environment sequences."""
+"""The PPO loss for a minibatch of whole environment sequences, and the Gaussian it uses."""
 
 from __future__ import annotations
 
@@ -10,8 +10,10 @@ import jax.numpy as jnp
 from pi_jax.config import Config
 
 
-class Minibatch(NamedTuple):
-    """Whole sequences of `b` environments: time-major [T, b, ...] except `carry`."""
+class SequenceBatch(NamedTuple):
+    """The learner's data for whole sequences of `b` environments: time-major [T, b, ...]
+    except `carry`. `collect` returns the whole rollout as one (b = N); each minibatch is
+    a SequenceBatch of N / num_minibatches of its environments."""
 
     carry: Any
     """Policy carry at the first step of the rollout, [b, ...]."""
@@ -59,7 +61,7 @@ def gaussian(mean: jax.Array, log_std: jax.Array) -> DiagonalGaussian:
 
 def ppo_loss(
     params: dict,
-    batch: Minibatch,
+    batch: SequenceBatch,
     policy_apply,
     value_apply,
     config: Config,

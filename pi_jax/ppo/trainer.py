@@ -34,7 +34,7 @@ from pi_jax.config import Config
 from pi_jax.envs import Env
 from pi_jax.networks import make_policy, make_value
 from pi_jax.ppo.gae import compute_gae
-from pi_jax.ppo.losses import Minibatch, ppo_loss
+from pi_jax.ppo.losses import SequenceBatch, ppo_loss
 from pi_jax.ppo.rollout import ActorState, EpisodeCounters, Trajectory, collect_rollout
 
 RECENT_EPISODES = 10
@@ -151,7 +151,7 @@ class PPOTrainer:
         recent = state.recent_returns.at[slot].set(returns, mode="drop")
         return recent, state.episodes_finished + done.sum(dtype=jnp.int32)
 
-    def _minibatch_step(self, carry, batch: Minibatch):
+    def _minibatch_step(self, carry, batch: SequenceBatch):
         params, opt_state = carry
         grad_fn = jax.value_and_grad(ppo_loss, has_aux=True)
         (loss, diagnostics), grads = grad_fn(params, batch, self.policy.apply, self.value.apply, self.config)
@@ -159,25 +159,25 @@ class PPOTrainer:
         params = optax.apply_updates(params, updates)
         return (params, opt_state), {"loss": loss, **diagnostics}
 
-    def _epoch(self, carry, key, data: Minibatch):
+    def _epoch(self, carry, key, data: SequenceBatch):
         """One pass over the rollout in minibatches of whole environment sequences."""
         c = self.config
         order = jax.random.permutation(key, c.num_envs).reshape(c.num_minibatches, c.envs_per_minibatch)
 
         def take(envs):
-            return Minibatch(
+            return SequenceBatch(
                 carry=jax.tree.map(lambda x: x[envs], data.carry),
-                **{name: getattr(data, name)[:, envs] for name in Minibatch._fields if name != "carry"},
+                **{name: getattr(data, name)[:, envs] for name in SequenceBatch._fields if name != "carry"},
             )
 
         return jax.lax.scan(lambda carry, envs: self._minibatch_step(carry, take(envs)), carry, order)
 
     # --------------------------------------------------------------- update
-    def collect(self, state: TrainState) -> tuple[TrainState, Minibatch, jax.Array, dict[str, jax.Array]]:
+    def collect(self, state: TrainState) -> tuple[TrainState, SequenceBatch, jax.Array, dict[str, jax.Array]]:
         """Acts for one rollout and prepares the learner's data; the parameters are unchanged.
 
         Returns the state after acting (environments, statistics, episode records
-        and key moved on), the whole rollout as one `Minibatch` [T, N, ...], the
+        and key moved on), the whole rollout as one `SequenceBatch` [T, N, ...], the
         key for `learn`'s minibatch order and the rollout's episode metrics.
         """
         c = self.config
@@ -213,7 +213,7 @@ class PPOTrainer:
             c.gamma,
             c.gae_lambda,
         )
-        data = Minibatch(
+        data = SequenceBatch(
             carry=state.actor.carry,
             obs=obs,
             starts=traj.starts,
@@ -244,7 +244,7 @@ class PPOTrainer:
         return new_state, data, epoch_key, metrics
 
     def learn(
-        self, state: TrainState, data: Minibatch, epoch_key: jax.Array
+        self, state: TrainState, data: SequenceBatch, epoch_key: jax.Array
     ) -> tuple[TrainState, dict[str, jax.Array]]:
         """The PPO epochs on one rollout `data` [T, N, ...] (from `collect`); mean losses."""
         (params, opt_state), losses = jax.lax.scan(
@@ -259,7 +259,7 @@ class PPOTrainer:
         """`collect` for all seeds [S], batched as `config.rollout_batching` says."""
         return over_seeds(self.collect, self.config.rollout_batching)(states)
 
-    def learn_seeds(self, states: TrainState, data: Minibatch, epoch_keys: jax.Array):
+    def learn_seeds(self, states: TrainState, data: SequenceBatch, epoch_keys: jax.Array):
         """`learn` for all seeds [S], vmapped."""
         return jax.vmap(self.learn)(states, data, epoch_keys)
 
