@@ -137,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from pi_jax import config as config_lib
     from pi_jax.config import ConfigError
+    from pi_jax.errors import UserError, exit_with_error
 
     try:
         values = {"env": args.env, "policy": args.policy, "seeds": args.seeds}
@@ -146,8 +147,8 @@ def main(argv: list[str] | None = None) -> int:
         config = config_lib.from_dict(values, base=config_lib.load(args.config))
         if args.updates < 1 or args.physics_steps < 1:
             raise ConfigError("--updates and --physics-steps must be at least 1")
-    except ConfigError as error:
-        parser.exit(2, f"{parser.prog}: error: {error}\n")
+    except UserError as error:
+        exit_with_error(parser, error)
 
     from pi_jax.devices import seed_devices
     from pi_jax.envs import Env

@@ -23,11 +23,12 @@ import jax
 import jax.numpy as jnp
 import orbax.checkpoint as ocp
 
-from pi_jax.config import Config, ConfigError
+from pi_jax.config import Config
+from pi_jax.errors import UserError, first_line
 from pi_jax.run_dir import CHECKPOINT_DIR
 
 
-class CheckpointError(ConfigError):
+class CheckpointError(UserError):
     """A checkpoint that is missing, unreadable or does not match; one line for the user."""
 
 
@@ -101,7 +102,7 @@ def _restore(mngr: ocp.CheckpointManager, step: int, **items) -> dict[str, Any]:
     try:
         return mngr.restore(step, args=ocp.args.Composite(**items))
     except Exception as error:  # orbax raises many types for a damaged checkpoint
-        reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        reason = first_line(error)
         raise CheckpointError(
             f"checkpoint {checkpoint_dir_of(mngr) / str(step)} cannot be read ({type(error).__name__}: {reason[:200]})"
         ) from None
@@ -111,7 +112,7 @@ def checkpoint_dir_of(mngr: ocp.CheckpointManager) -> pathlib.Path:
     return pathlib.Path(str(mngr.directory))
 
 
-def resolve_step(mngr: ocp.CheckpointManager, step: int | None) -> int:
+def step_to_restore(mngr: ocp.CheckpointManager, step: int | None) -> int:
     """The requested step, or the latest one; a clear error if there is none."""
     steps = mngr.all_steps()
     where = checkpoint_dir_of(mngr)

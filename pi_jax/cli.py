@@ -10,6 +10,7 @@ import sys
 
 from pi_jax import config as config_lib
 from pi_jax.config import ConfigError
+from pi_jax.errors import UserError, exit_with_error
 from pi_jax.run_dir import default_run_dir, load_run_config
 
 DEFAULT_PRESET = "paper"
@@ -86,7 +87,7 @@ def requested_values(args: argparse.Namespace) -> dict:
     return values
 
 
-def resolve_config(args: argparse.Namespace) -> config_lib.Config:
+def config_from_args(args: argparse.Namespace) -> config_lib.Config:
     """The preset, then the flags, then --set overrides; validated once."""
     return config_lib.from_dict(requested_values(args), base=config_lib.load(args.config or DEFAULT_PRESET))
 
@@ -123,7 +124,7 @@ def check_resumable(run_dir: pathlib.Path, config: config_lib.Config, from_updat
 
     mngr = checkpoints.open_existing(run_dir)
     try:
-        step = checkpoints.resolve_step(mngr, from_update)
+        step = checkpoints.step_to_restore(mngr, from_update)
         try:
             meta = checkpoints.check_readable(mngr, step)
         except checkpoints.CheckpointError as error:
@@ -162,7 +163,7 @@ def choose_run(args: argparse.Namespace) -> tuple[config_lib.Config, pathlib.Pat
         config = resume_config(args, run_dir)
         check_resumable(run_dir, config, args.from_update)
         return config, run_dir
-    config = resolve_config(args)
+    config = config_from_args(args)
     if args.run_dir:
         run_dir = pathlib.Path(args.run_dir)
     else:
@@ -179,16 +180,16 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(pathlib.Path.home() / ".cache" / "pi_jax" / "xla"))
     try:
         config, run_dir = choose_run(args)
+        from pi_jax import lstm_kernel
         from pi_jax.experiment import train  # imports jax: only once the input is known good
-        from pi_jax.lstm_kernel import requested
 
-        requested()  # a bad PI_JAX_LSTM_KERNEL is refused here, before anything compiles
+        lstm_kernel.check_setting()
 
         _, summary = train(
             config, run_dir, resume=bool(args.resume), from_update=args.from_update, progress=not args.no_progress
         )
-    except ConfigError as error:  # bad input, or a checkpoint that cannot be read
-        parser.exit(2, f"train.py: error: {error}\n")
+    except UserError as error:  # bad input, or a checkpoint that cannot be read
+        exit_with_error(parser, error)
     return 1 if summary["status"] == "diverged" else 0
 
 

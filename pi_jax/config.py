@@ -15,6 +15,8 @@ from typing import Any
 
 import yaml
 
+from pi_jax.errors import UserError, first_line
+
 CONFIG_DIR = pathlib.Path(__file__).resolve().parent.parent / "configs"
 
 TASKS = (
@@ -29,6 +31,15 @@ TASKS = (
     "inverted_double_pendulum",
 )
 POLICIES = ("pi", "mlp", "scn", "linear", "nonlinear", "lstm")
+POLICY_BRANCHES: dict[str, tuple[str, ...]] = {
+    "pi": ("linear", "nonlinear", "lstm"),
+    "mlp": ("mlp",),
+    "scn": ("linear", "scn_nonlinear"),
+    "linear": ("linear",),
+    "nonlinear": ("nonlinear",),
+    "lstm": ("lstm",),
+}
+"""Which branches each `--policy` sums. `pi` is the paper's PI controller."""
 GENERALIZED_ONLY = frozenset({"swimmer"})
 """Tasks that brax implements for the `generalized` backend only."""
 
@@ -47,8 +58,8 @@ BACKENDS = ("mjx", "generalized", "positional")
 ROLLOUT_BATCHING = ("map", "vmap")
 
 
-class ConfigError(ValueError):
-    """A config that cannot describe a run; the message is one line for the user."""
+class ConfigError(UserError, ValueError):
+    """A config (or a command line, a preset, a sweep file) that cannot describe a run."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -228,8 +239,7 @@ def load(path: str | pathlib.Path, base: Config | None = None) -> Config:
     try:
         values = yaml.safe_load(path.read_text())
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
-        first_line = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise ConfigError(f"cannot read config file {str(path)!r}: {first_line}") from None
+        raise ConfigError(f"cannot read config file {str(path)!r}: {first_line(error)}") from None
     if values is None:
         values = {}
     if not isinstance(values, dict):

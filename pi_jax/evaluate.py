@@ -15,9 +15,11 @@ import json
 import sys
 from typing import Any
 
-from pi_jax.config import ConfigError
+from pi_jax.config import POLICY_BRANCHES
+from pi_jax.errors import UserError, exit_with_error
 
-BRANCHES = ("all", "linear", "nonlinear", "lstm")
+BRANCHES = ("all", *POLICY_BRANCHES["pi"])
+"""What `--branch` accepts: the whole policy, or one branch of a `pi` policy alone."""
 
 
 def episode_returns(env, module, config, tree, weights, key, episodes: int, deterministic: bool):
@@ -141,11 +143,11 @@ def main(argv: list[str] | None = None) -> int:
     mode.add_argument("--stochastic", dest="deterministic", action="store_false", help="sample actions")
     args = parser.parse_args(argv)
     if args.episodes < 1:
-        parser.exit(2, f"{parser.prog}: error: --episodes must be at least 1, got {args.episodes}\n")
+        exit_with_error(parser, f"--episodes must be at least 1, got {args.episodes}")
     try:
         report = evaluate(args.run_dir, args.episodes, args.branch, args.seed, args.deterministic, args.step)
-    except ConfigError as error:
-        parser.exit(2, f"{parser.prog}: error: {error}\n")
+    except UserError as error:
+        exit_with_error(parser, error)
     from pi_jax.policy import locate
     from pi_jax.run_dir import write_atomic
 

@@ -193,7 +193,7 @@ def open_run(
     config = program.trainer.config
     mngr = checkpoints.manager(run_dir, keep=config.keep_checkpoints, create=not resume)
     if resume:
-        done_updates = checkpoints.resolve_step(mngr, from_update)
+        done_updates = checkpoints.step_to_restore(mngr, from_update)
         state = checkpoints.restore_train_state(mngr, done_updates, program.abstract_state(config.seeds))
         curves = LearningCurves.from_metrics_file(run_dir, config.seeds, done_updates)
         discarded = checkpoints.discard_after(run_dir, done_updates)

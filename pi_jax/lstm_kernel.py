@@ -49,6 +49,11 @@ def requested() -> bool:
     return choice == "auto"
 
 
+def check_setting() -> None:
+    """Refuses (ConfigError) a PI_JAX_LSTM_KERNEL other than 'auto' or 'xla', before anything compiles."""
+    requested()
+
+
 def describe(platform: str) -> str:
     """Which LSTM loops a program on `platform` ("cpu", "gpu", ...) runs: "cpu kernel" or "xla"."""
     return "cpu kernel" if platform == "cpu" and available() else "xla"
@@ -107,7 +112,7 @@ _REGISTERED: list[ctypes.CDLL] = []
 
 def _register(library: ctypes.CDLL) -> None:
     """Registers the two handlers with XLA, once per process: XLA refuses a second registration
-    of a target name (e.g. after `available.cache_clear()` and a build into another cache)."""
+    of a target name (e.g. after `forget_choice()` and a build into another cache)."""
     if _REGISTERED:
         return
     for target, symbol in ((FORWARD_TARGET, "PiJaxLstmForward"), (BACKWARD_TARGET, "PiJaxLstmBackward")):
@@ -137,7 +142,9 @@ def _build_and_register() -> bool:
     return True
 
 
-available.cache_clear = _build_and_register.cache_clear  # decide again (tests change PI_JAX_LSTM_KERNEL)
+def forget_choice() -> None:
+    """Decide again at the next `available()`, e.g. after PI_JAX_LSTM_KERNEL changed."""
+    _build_and_register.cache_clear()
 
 
 def build_in_background() -> threading.Thread:

@@ -30,20 +30,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pi_jax.config import Config
+from pi_jax.config import POLICY_BRANCHES, Config
 from pi_jax.lstm import fused_lstm, scanned_cell_lstm
 
 Carry = Any
-
-POLICY_BRANCHES: dict[str, tuple[str, ...]] = {
-    "pi": ("linear", "nonlinear", "lstm"),
-    "mlp": ("mlp",),
-    "scn": ("linear", "scn_nonlinear"),
-    "linear": ("linear",),
-    "nonlinear": ("nonlinear",),
-    "lstm": ("lstm",),
-}
-"""Which branches each `--policy` sums. `pi` is the paper's PI controller."""
 
 _HIDDEN_INIT = nn.initializers.orthogonal(np.sqrt(2.0))
 _OUTPUT_INIT = nn.initializers.orthogonal(0.01)

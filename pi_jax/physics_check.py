@@ -178,15 +178,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from pi_jax.config import GENERALIZED_ONLY, TASKS
+    from pi_jax.errors import exit_with_error
 
     try:
         settings = [int(s) for s in args.ls_iterations.split(",") if s.strip()]
     except ValueError:
-        parser.exit(2, f"{parser.prog}: error: --ls-iterations must be integers, got {args.ls_iterations!r}\n")
+        exit_with_error(parser, f"--ls-iterations must be integers, got {args.ls_iterations!r}")
     if args.env not in TASKS or args.env in GENERALIZED_ONLY:
-        parser.exit(2, f"{parser.prog}: error: --env must be an MJX task, got {args.env!r}\n")
+        exit_with_error(parser, f"--env must be an MJX task, got {args.env!r}")
     if not settings or min(settings) < 1 or args.steps < 1:
-        parser.exit(2, f"{parser.prog}: error: --ls-iterations and --steps must be at least 1\n")
+        exit_with_error(parser, "--ls-iterations and --steps must be at least 1")
 
     results = compare(args.env, settings, args.steps, args.seed)
     print(f"{args.env}, {args.steps} env steps of random actions, MJX (float32) vs C MuJoCo (float64)")

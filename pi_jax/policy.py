@@ -136,7 +136,7 @@ def load_seeds(path: str | pathlib.Path, step: int | None = None):
     config = load_run_config(run_dir)
     mngr = checkpoints.open_existing(run_dir)
     try:
-        step = checkpoints.resolve_step(mngr, step)
+        step = checkpoints.step_to_restore(mngr, step)
         meta = checkpoints.restore_meta(mngr, step)
         abstract = abstract_policy_tree(config, meta["observation_size"], meta["action_size"])
         tree = checkpoints.restore_policy(mngr, step, abstract)

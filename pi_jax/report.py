@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from pi_jax.config import POLICIES, ConfigError
+from pi_jax.errors import UserError, exit_with_error
 from pi_jax.run_dir import load_run_config, read_metrics
 
 POLICY_COLOURS = {
@@ -345,8 +346,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         result = write_report(args.run_dirs, args.out, paper=args.paper)
-    except ConfigError as error:
-        parser.exit(2, f"{parser.prog}: error: {error}\n")
+    except UserError as error:
+        exit_with_error(parser, error)
     print(markdown_table(result["header"], result["rows"], result["bold"]), end="")
     for claim in result["claims"]:
         print(claim)

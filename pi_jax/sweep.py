@@ -45,6 +45,7 @@ import yaml
 
 from pi_jax import config as config_lib
 from pi_jax.config import Config, ConfigError
+from pi_jax.errors import UserError, exit_with_error, first_line
 from pi_jax.run_dir import LOCK_FILE, holder, load_run_config, read_metrics, saved_updates
 
 SWEEP_DIR = config_lib.CONFIG_DIR / "sweeps"
@@ -149,7 +150,7 @@ def load_sweep(name_or_path: str, out: str | None = None, steps: int | None = No
     try:
         spec = yaml.safe_load(path.read_text())
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
-        raise ConfigError(f"cannot read sweep file {str(path)!r}: {str(error).strip().splitlines()[0]}") from None
+        raise ConfigError(f"cannot read sweep file {str(path)!r}: {first_line(error)}") from None
     if not isinstance(spec, dict):
         raise ConfigError(f"sweep file {str(path)!r} must hold a mapping with keys {', '.join(SWEEP_KEYS)}")
     unknown = sorted(set(spec) - set(SWEEP_KEYS))
@@ -441,7 +442,7 @@ def make_executor(kind: str, folder: pathlib.Path, parallel: int, timeout_min: i
     try:
         executor.update_parameters(**params)
     except (ValueError, TypeError) as error:
-        raise ConfigError(f"--slurm: {str(error).strip().splitlines()[0]}") from None
+        raise ConfigError(f"--slurm: {first_line(error)}") from None
     return executor
 
 
@@ -543,8 +544,8 @@ def main(argv: list[str] | None = None) -> int:
         sweep = load_sweep(args.sweep, out=args.out, steps=steps, seeds=args.seeds)
         for cell in sweep.cells:
             check_config(cell)
-    except ConfigError as error:
-        parser.exit(2, f"{parser.prog}: error: {error}\n")
+    except UserError as error:
+        exit_with_error(parser, error)
     if args.status:
         print(status_table(sweep.cells))
         return 0
@@ -562,8 +563,8 @@ def main(argv: list[str] | None = None) -> int:
     parallel = args.parallel or (1 if args.executor == "local" else len(todo))
     try:
         executor = make_executor(args.executor, sweep.out / ".submitit", parallel, args.timeout_min, slurm)
-    except ConfigError as error:
-        parser.exit(2, f"{parser.prog}: error: {error}\n")
+    except UserError as error:
+        exit_with_error(parser, error)
     if args.executor == "slurm":
         with executor.batch():
             jobs = [executor.submit(CellJob(cell)) for cell, _ in todo]

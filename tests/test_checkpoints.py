@@ -14,6 +14,7 @@ from conftest import error_line
 import pi_jax
 from pi_jax.cli import main as train_main
 from pi_jax.config import ConfigError
+from pi_jax.errors import UserError
 from pi_jax.evaluate import main as evaluate_main
 from pi_jax.experiment import train
 
@@ -116,7 +117,7 @@ def test_load_policy_from_one_checkpoint_step(tiny_run, resumed_run):
     ],
 )
 def test_load_policy_bad_requests(tiny_run, kwargs, message):
-    with pytest.raises(ConfigError, match=message):
+    with pytest.raises(UserError, match=message):
         pi_jax.load_policy(tiny_run[0], **kwargs)
 
 

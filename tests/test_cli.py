@@ -37,9 +37,9 @@ def test_bad_input_exits_2_with_one_line(argv, message, capsys):
     "text, steps", [("3e6", 3_000_000), ("2_000_000", 2_000_000), ("2000000", 2_000_000), ("2.5e3", 2500)]
 )
 def test_steps_are_read_as_people_write_them(text, steps):
-    from pi_jax.cli import build_parser, resolve_config
+    from pi_jax.cli import build_parser, config_from_args
 
-    assert resolve_config(build_parser().parse_args(["--steps", text])).total_steps == steps
+    assert config_from_args(build_parser().parse_args(["--steps", text])).total_steps == steps
 
 
 @pytest.mark.parametrize("text", ["1e-3", "2.5", "two", "inf"])

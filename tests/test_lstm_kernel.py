@@ -85,13 +85,13 @@ def test_a_bad_kernel_choice_is_a_clear_error(monkeypatch):
 
 def test_a_background_build_fills_an_empty_cache_and_leaves_nothing_else(monkeypatch, tmp_path):
     monkeypatch.setenv("PI_JAX_CACHE_DIR", str(tmp_path))
-    lstm_kernel.available.cache_clear()
+    lstm_kernel.forget_choice()
     try:
         lstm_kernel.build_in_background().join()
         assert [path.suffix for path in tmp_path.iterdir()] == [".so"]
         assert lstm_kernel.available()
     finally:
         monkeypatch.undo()
-        lstm_kernel.available.cache_clear()
+        lstm_kernel.forget_choice()
     first, second = lstm_kernel.available(), KERNEL(*random_problem(1, 5, 2, 16))
     assert first and all(np.isfinite(x).all() for x in jax.tree.leaves(second))

@@ -122,8 +122,8 @@ def test_fused_lstm_equals_the_scanned_cell_in_outputs_and_gradients(layers, loo
     from pi_jax.networks import BranchPolicy
 
     monkeypatch.setenv("PI_JAX_LSTM_KERNEL", loops)
-    lstm_kernel.available.cache_clear()
-    request.addfinalizer(lstm_kernel.available.cache_clear)  # later tests choose again
+    lstm_kernel.forget_choice()
+    request.addfinalizer(lstm_kernel.forget_choice)  # later tests choose again
 
     fused = BranchPolicy(POLICY_BRANCHES["pi"], 3, lstm_hidden_size=8, lstm_layers=layers, lstm_head_size=8)
     scanned = fused.clone(fused_lstm=False)

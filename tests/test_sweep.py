@@ -96,7 +96,7 @@ def test_a_union_of_grids_names_every_varied_key_and_each_command_rebuilds_its_c
         assert cell.run_dir == tmp_path / "out" / cell.name
         # what the cell runs is what train.py makes of the cell's command line
         args = cli.build_parser().parse_args(cell.train_args())
-        assert config_lib.as_run(cli.resolve_config(args)) == cell.config
+        assert config_lib.as_run(cli.config_from_args(args)) == cell.config
         assert pathlib.Path(args.run_dir) == cell.run_dir
     assert cells[2].config.lstm_hidden_size == 128 and cells[2].config.num_envs == 64
     assert cells[3].config.backend == "generalized"  # as the run directory will record it
