@@ -181,5 +181,16 @@ def make_value(config: Config) -> ValueNetwork:
     return ValueNetwork(tuple(config.value_hidden_sizes))
 
 
+def init_policy(module: BranchPolicy, key: jax.Array, obs_size: int) -> dict:
+    """Fresh parameters of a policy network, from a one-step, one-environment dummy input."""
+    obs = jnp.zeros((1, 1, obs_size))
+    return module.init(key, module.initial_carry((1,)), obs, jnp.ones((1, 1), bool))
+
+
+def init_value(module: ValueNetwork, key: jax.Array, obs_size: int) -> dict:
+    """Fresh parameters of the value network, from a dummy observation."""
+    return module.init(key, jnp.zeros((obs_size,)))
+
+
 def param_count(params: Any) -> int:
     return int(sum(np.prod(x.shape) for x in jax.tree.leaves(params)))

@@ -29,7 +29,7 @@ from brax.training.acme import running_statistics, specs
 from pi_jax import checkpoints
 from pi_jax.acting import normalize_observations, policy_mean, weighted_mean
 from pi_jax.config import Config, ConfigError
-from pi_jax.networks import POLICY_BRANCHES, make_policy
+from pi_jax.networks import POLICY_BRANCHES, init_policy, make_policy
 from pi_jax.run_dir import load_run_config
 
 ALL = "all"
@@ -122,8 +122,7 @@ def abstract_policy_tree(config: Config, obs_size: int, action_size: int):
     module = make_policy(config, action_size)
 
     def one_seed(key):
-        obs = jnp.zeros((1, 1, obs_size))
-        params = module.init(key, module.initial_carry((1,)), obs, jnp.ones((1, 1), bool))
+        params = init_policy(module, key, obs_size)
         stats = running_statistics.init_state(specs.Array((obs_size,), jnp.float32))
         return {"params": {"policy": params, "log_std": jnp.zeros((action_size,))}, "obs_stats": stats}
 

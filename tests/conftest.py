@@ -3,6 +3,7 @@ and a persistent XLA compilation cache (subprocess runs of the same config hit i
 
 import os
 import pathlib
+import shutil
 import tempfile
 
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(pathlib.Path(tempfile.gettempdir()) / "pi_jax_test_xla_cache"))
@@ -47,3 +48,23 @@ def tiny_run(tiny_config, tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("tiny_run") / "run"
     state, summary = train(tiny_config, run_dir, progress=False)
     return run_dir, state, summary
+
+
+@pytest.fixture(scope="session")
+def resumed_run(tiny_config, tmp_path_factory):
+    """The tiny run stopped after 2 of its 4 updates, then resumed to the end."""
+    from pi_jax.experiment import train
+
+    run_dir = tmp_path_factory.mktemp("resumed") / "run"
+    _, stopped = train(tiny_config, run_dir, progress=False, stop_after_updates=2)
+    assert stopped["status"] == "interrupted" and stopped["latest_checkpoint"] == 2
+    state, summary = train(tiny_config, run_dir, resume=True, progress=False)
+    return run_dir, state, summary
+
+
+@pytest.fixture
+def copy_of_run(resumed_run, tmp_path):
+    """A copy of the resumed tiny run that a test may change or damage."""
+    run_dir = tmp_path / "copy"
+    shutil.copytree(resumed_run[0], run_dir)
+    return run_dir

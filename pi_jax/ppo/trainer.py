@@ -32,7 +32,7 @@ from flax import struct
 from pi_jax.acting import normalize_observations
 from pi_jax.config import Config
 from pi_jax.envs import Env
-from pi_jax.networks import make_policy, make_value
+from pi_jax.networks import init_policy, init_value, make_policy, make_value
 from pi_jax.ppo.gae import compute_gae
 from pi_jax.ppo.losses import SequenceBatch, ppo_loss
 from pi_jax.ppo.rollout import ActorState, EpisodeCounters, Trajectory, collect_rollout
@@ -89,12 +89,10 @@ class PPOTrainer:
     # ------------------------------------------------------------------ init
     def init_params(self, key: jax.Array) -> dict:
         policy_key, value_key = jax.random.split(key)
-        obs = jnp.zeros((1, 1, self.env.observation_size))
-        starts = jnp.ones((1, 1), bool)
         return {
-            "policy": self.policy.init(policy_key, self.policy.initial_carry((1,)), obs, starts),
+            "policy": init_policy(self.policy, policy_key, self.env.observation_size),
             "log_std": jnp.full((self.env.action_size,), self.config.init_log_std, jnp.float32),
-            "value": self.value.init(value_key, obs[0, 0]),
+            "value": init_value(self.value, value_key, self.env.observation_size),
         }
 
     def init(self, key: jax.Array) -> TrainState:
