@@ -6,7 +6,7 @@ writes DIR/learning_curves.png (one panel per env, one colour per policy: the
 mean over seeds as a line, +- one standard deviation over seeds as a band),
 DIR/table1.md and DIR/table1.csv (rows: tasks; columns: average and final reward
 per policy, mean +- std over seeds), and prints the table and any notes.
-`--paper` adds the paper's Table-1 values beside ours (pi_jax/data/paper_table1.csv)
+`--paper` adds the paper's Table-1 value after each of ours (pi_jax/data/paper_table1.csv)
 and counts, metric by metric, the tasks on which PI beats SCN and MLP in both.
 In the markdown table, PI's value is in bold where it beats every other policy shown.
 
@@ -191,11 +191,12 @@ def table_rows(runs: Sequence[RunCurves], paper: bool = False) -> Table:
     published = paper_table() if paper else {}
     header, columns = ["task"], []
     for metric, short in METRICS.items():
-        columns += [("ours", metric, p) for p in policies]
-        header += [f"{short}: {p}" for p in policies]
-        if paper:
-            columns += [("paper", metric, p) for p in TABLE_POLICIES]
-            header += [f"paper {short}: {p}" for p in TABLE_POLICIES]
+        for p in policies:
+            columns.append(("ours", metric, p))
+            header.append(f"{short}: {p}")
+            if paper and p in TABLE_POLICIES:  # the paper's value right after ours
+                columns.append(("paper", metric, p))
+                header.append(f"{short}: {p} (paper)")
     rows, bold = [], set()
     for i, env in enumerate(dict.fromkeys(r.env for r in runs)):
         row = [env]

@@ -73,23 +73,13 @@ def test_report_beside_the_paper_marks_where_pi_beats_both(tiny_run, tmp_path):
     runs = [relabelled(tiny_run[0], tmp_path / p, "hopper", p, v) for p, v in finals.items()]
     result = write_report(runs, tmp_path / "out", paper=True)
     assert result["header"] == [
-        "task",
-        "average: pi",
-        "average: scn",
-        "average: mlp",
-        "paper average: pi",
-        "paper average: scn",
-        "paper average: mlp",
-        "final: pi",
-        "final: scn",
-        "final: mlp",
-        "paper final: pi",
-        "paper final: scn",
-        "paper final: mlp",
-    ]
+        "task", "average: pi", "average: pi (paper)", "average: scn", "average: scn (paper)",
+        "average: mlp", "average: mlp (paper)", "final: pi", "final: pi (paper)", "final: scn",
+        "final: scn (paper)", "final: mlp", "final: mlp (paper)",
+    ]  # fmt: skip
     (row,) = result["rows"]
-    assert row[0] == "hopper" and row[4:7] == ["1961", "1854", "1646"] and row[10:13] == ["2274", "2272", "1449"]
-    assert row[7:10] == ["2500.0 ± 500.0", "2000.0 ± 0.0", "1250.0 ± 250.0"]
+    assert row[0] == "hopper" and row[2:7:2] == ["1961", "1854", "1646"] and row[8:13:2] == ["2274", "2272", "1449"]
+    assert row[7:12:2] == ["2500.0 ± 500.0", "2000.0 ± 0.0", "1250.0 ± 250.0"]
     # the average rewards are equal (the same metrics), so PI beats both on the final reward only
     assert result["bold"] == {(0, 7)}
     assert "| **2500.0 ± 500.0** |" in result["markdown"].read_text()
