@@ -36,7 +36,7 @@ def checkpoint_dir(run_dir: str | pathlib.Path) -> pathlib.Path:
     return pathlib.Path(run_dir) / CHECKPOINT_DIR
 
 
-def manager(run_dir: str | pathlib.Path, keep: int = 3, create: bool = True) -> ocp.CheckpointManager:
+def open_manager(run_dir: str | pathlib.Path, keep: int = 3, create: bool = True) -> ocp.CheckpointManager:
     return ocp.CheckpointManager(
         checkpoint_dir(run_dir).absolute(),
         options=ocp.CheckpointManagerOptions(max_to_keep=keep, create=create),
@@ -47,7 +47,7 @@ def open_existing(run_dir: str | pathlib.Path) -> ocp.CheckpointManager:
     """The checkpoints of an existing run, read-only; CheckpointError if there are none."""
     if not checkpoint_dir(run_dir).is_dir():
         raise CheckpointError(f"no checkpoint in {checkpoint_dir(run_dir)}")
-    return manager(run_dir, create=False)
+    return open_manager(run_dir, create=False)
 
 
 def policy_tree(state) -> dict[str, Any]:
@@ -74,7 +74,7 @@ def _unflat(flat: dict[str, Any], abstract_tree):
     return jax.tree.unflatten(treedef, restored)
 
 
-def save(mngr: ocp.CheckpointManager, state, config: Config, obs_size: int, action_size: int) -> int:
+def save(manager: ocp.CheckpointManager, state, config: Config, obs_size: int, action_size: int) -> int:
     """Saves `state` (all seeds) under its update count; returns that step. Blocks until written."""
     host_state = jax.device_get(state)  # numpy: a checkpoint never depends on the devices it came from
     step = int(host_state.update_count[0])
@@ -85,7 +85,7 @@ def save(mngr: ocp.CheckpointManager, state, config: Config, obs_size: int, acti
         "action_size": action_size,
         "config": config.to_dict(),
     }
-    mngr.save(
+    manager.save(
         step,
         args=ocp.args.Composite(
             train_state=ocp.args.StandardSave(_flat(host_state)),
@@ -94,28 +94,27 @@ def save(mngr: ocp.CheckpointManager, state, config: Config, obs_size: int, acti
         ),
         force=True,
     )
-    mngr.wait_until_finished()
+    manager.wait_until_finished()
     return step
 
 
-def _restore(mngr: ocp.CheckpointManager, step: int, **items) -> dict[str, Any]:
+def _restore(manager: ocp.CheckpointManager, step: int, **items) -> dict[str, Any]:
     try:
-        return mngr.restore(step, args=ocp.args.Composite(**items))
+        return manager.restore(step, args=ocp.args.Composite(**items))
     except Exception as error:  # orbax raises many types for a damaged checkpoint
         reason = first_line(error)
-        raise CheckpointError(
-            f"checkpoint {checkpoint_dir_of(mngr) / str(step)} cannot be read ({type(error).__name__}: {reason[:200]})"
-        ) from None
+        where = checkpoint_dir_of(manager) / str(step)
+        raise CheckpointError(f"checkpoint {where} cannot be read ({type(error).__name__}: {reason[:200]})") from None
 
 
-def checkpoint_dir_of(mngr: ocp.CheckpointManager) -> pathlib.Path:
-    return pathlib.Path(str(mngr.directory))
+def checkpoint_dir_of(manager: ocp.CheckpointManager) -> pathlib.Path:
+    return pathlib.Path(str(manager.directory))
 
 
-def step_to_restore(mngr: ocp.CheckpointManager, step: int | None) -> int:
+def step_to_restore(manager: ocp.CheckpointManager, step: int | None) -> int:
     """The requested step, or the latest one; a clear error if there is none."""
-    steps = mngr.all_steps()
-    where = checkpoint_dir_of(mngr)
+    steps = manager.all_steps()
+    where = checkpoint_dir_of(manager)
     if not steps:
         raise CheckpointError(f"no checkpoint in {where}")
     if step is None:
@@ -127,11 +126,11 @@ def step_to_restore(mngr: ocp.CheckpointManager, step: int | None) -> int:
     return step
 
 
-def check_readable(mngr: ocp.CheckpointManager, step: int) -> dict[str, Any]:
+def check_readable(manager: ocp.CheckpointManager, step: int) -> dict[str, Any]:
     """Reads every item of checkpoint `step` back (as saved, without a target) and returns
     its meta; CheckpointError if one is missing or damaged."""
     return _restore(
-        mngr,
+        manager,
         step,
         train_state=ocp.args.StandardRestore(),
         policy=ocp.args.StandardRestore(),
@@ -139,17 +138,17 @@ def check_readable(mngr: ocp.CheckpointManager, step: int) -> dict[str, Any]:
     )["meta"]
 
 
-def readable(mngr: ocp.CheckpointManager, step: int) -> bool:
+def readable(manager: ocp.CheckpointManager, step: int) -> bool:
     try:
-        check_readable(mngr, step)
+        check_readable(manager, step)
     except CheckpointError:
         return False
     return True
 
 
-def newest_readable(mngr: ocp.CheckpointManager, before: int) -> int | None:
+def newest_readable(manager: ocp.CheckpointManager, before: int) -> int | None:
     """The newest checkpoint older than update `before` that reads back whole; None if none does."""
-    return next((s for s in sorted(mngr.all_steps(), reverse=True) if s < before and readable(mngr, s)), None)
+    return next((s for s in sorted(manager.all_steps(), reverse=True) if s < before and readable(manager, s)), None)
 
 
 def discard_after(run_dir: str | pathlib.Path, step: int) -> list[int]:
@@ -167,16 +166,16 @@ def discard_after(run_dir: str | pathlib.Path, step: int) -> list[int]:
     return newer
 
 
-def restore_meta(mngr: ocp.CheckpointManager, step: int) -> dict[str, Any]:
-    return _restore(mngr, step, meta=ocp.args.JsonRestore())["meta"]
+def restore_meta(manager: ocp.CheckpointManager, step: int) -> dict[str, Any]:
+    return _restore(manager, step, meta=ocp.args.JsonRestore())["meta"]
 
 
-def restore_train_state(mngr: ocp.CheckpointManager, step: int, abstract_state):
+def restore_train_state(manager: ocp.CheckpointManager, step: int, abstract_state):
     """Restores the whole TrainState into the structure of `abstract_state` (from eval_shape)."""
-    flat = _restore(mngr, step, train_state=ocp.args.StandardRestore(_flat(abstract_state)))
+    flat = _restore(manager, step, train_state=ocp.args.StandardRestore(_flat(abstract_state)))
     return _unflat(flat["train_state"], abstract_state)
 
 
-def restore_policy(mngr: ocp.CheckpointManager, step: int, abstract_tree) -> dict[str, Any]:
-    flat = _restore(mngr, step, policy=ocp.args.StandardRestore(_flat(abstract_tree)))
+def restore_policy(manager: ocp.CheckpointManager, step: int, abstract_tree) -> dict[str, Any]:
+    flat = _restore(manager, step, policy=ocp.args.StandardRestore(_flat(abstract_tree)))
     return _unflat(flat["policy"], abstract_tree)

@@ -122,13 +122,13 @@ def check_resumable(run_dir: pathlib.Path, config: config_lib.Config, from_updat
     was written by the same config. A damaged one names the newest readable one before it."""
     from pi_jax import checkpoints
 
-    mngr = checkpoints.open_existing(run_dir)
+    manager = checkpoints.open_existing(run_dir)
     try:
-        step = checkpoints.step_to_restore(mngr, from_update)
+        step = checkpoints.step_to_restore(manager, from_update)
         try:
-            meta = checkpoints.check_readable(mngr, step)
+            meta = checkpoints.check_readable(manager, step)
         except checkpoints.CheckpointError as error:
-            older = checkpoints.newest_readable(mngr, before=step)
+            older = checkpoints.newest_readable(manager, before=step)
             hint = (
                 "and no older checkpoint can be read"
                 if older is None
@@ -138,7 +138,7 @@ def check_resumable(run_dir: pathlib.Path, config: config_lib.Config, from_updat
             raise ConfigError(f"{error}; {hint}") from None
         meta_config = config_lib.from_dict(meta["config"])
     finally:
-        mngr.close()
+        manager.close()
     key = first_conflict(meta_config, config, config_lib.FIELDS)
     if key:
         raise ConfigError(

@@ -147,7 +147,7 @@ def _train(
         run.writer.write_summary(summary)
     finally:
         run.writer.close()
-        run.mngr.close()
+        run.manager.close()
     log(
         f"pi_jax: {run.status}; {summary['env_steps_per_second']:.0f} env steps/s, compile "
         f"{compile_seconds:.0f} s, mean average reward {summary['mean']['average_reward']:.1f}, "
@@ -162,7 +162,7 @@ class Run:
 
     program: Program
     run_dir: pathlib.Path
-    mngr: Any
+    manager: Any
     """The orbax CheckpointManager of RUN_DIR/checkpoints."""
     writer: RunWriter
     curves: LearningCurves
@@ -182,7 +182,7 @@ class Run:
 
     def save(self) -> None:
         env = self.program.trainer.env
-        self.last_saved = checkpoints.save(self.mngr, self.state, self.config, env.observation_size, env.action_size)
+        self.last_saved = checkpoints.save(self.manager, self.state, self.config, env.observation_size, env.action_size)
 
 
 def open_run(
@@ -191,14 +191,14 @@ def open_run(
     """A new run directory, or one resumed from its checkpoint (read whole before anything
     is written: a bad checkpoint must leave the run directory untouched)."""
     config = program.trainer.config
-    mngr = checkpoints.manager(run_dir, keep=config.keep_checkpoints, create=not resume)
+    manager = checkpoints.open_manager(run_dir, keep=config.keep_checkpoints, create=not resume)
     if resume:
-        done_updates = checkpoints.step_to_restore(mngr, from_update)
-        state = checkpoints.restore_train_state(mngr, done_updates, program.abstract_state(config.seeds))
+        done_updates = checkpoints.step_to_restore(manager, from_update)
+        state = checkpoints.restore_train_state(manager, done_updates, program.abstract_state(config.seeds))
         curves = LearningCurves.from_metrics_file(run_dir, config.seeds, done_updates)
         discarded = checkpoints.discard_after(run_dir, done_updates)
         if discarded:
-            mngr.reload()
+            manager.reload()
             log(
                 f"pi_jax: moved the checkpoints of updates {', '.join(map(str, discarded))} "
                 f"to {run_dir / 'discarded_checkpoints'}"
@@ -213,7 +213,8 @@ def open_run(
         f"per seed, on {len(program.devices)} {program.devices[0].platform.upper()} device(s) -> {run_dir}"
         + (f" (resuming after update {done_updates})" if resume else "")
     )
-    return Run(program, run_dir, mngr, writer, curves, state, done_updates, last_saved=done_updates if resume else None)
+    last_saved = done_updates if resume else None
+    return Run(program, run_dir, manager, writer, curves, state, done_updates, last_saved)
 
 
 def compile_run(run: Run, start: float, log):

@@ -133,14 +133,14 @@ def load_seeds(path: str | pathlib.Path, step: int | None = None):
     """(config, step, policy tree with all seeds [S]) of a run directory or checkpoint step."""
     run_dir, step = locate(path, step)
     config = load_run_config(run_dir)
-    mngr = checkpoints.open_existing(run_dir)
+    manager = checkpoints.open_existing(run_dir)
     try:
-        step = checkpoints.step_to_restore(mngr, step)
-        meta = checkpoints.restore_meta(mngr, step)
+        step = checkpoints.step_to_restore(manager, step)
+        meta = checkpoints.restore_meta(manager, step)
         abstract = abstract_policy_tree(config, meta["observation_size"], meta["action_size"])
-        tree = checkpoints.restore_policy(mngr, step, abstract)
+        tree = checkpoints.restore_policy(manager, step, abstract)
     finally:
-        mngr.close()
+        manager.close()
     return config, step, tree
 
 

@@ -88,10 +88,10 @@ def test_save_then_load_gives_the_same_actions_for_every_policy(tiny_config, tmp
     run_dir = tmp_path / "run"
     run_dir.mkdir()
     (run_dir / "config.yaml").write_text(__import__("yaml").safe_dump(config.to_dict()))
-    mngr = checkpoints.manager(run_dir)
+    manager = checkpoints.open_manager(run_dir)
     env = program.trainer.env
-    checkpoints.save(mngr, state, config, env.observation_size, env.action_size)
-    mngr.close()
+    checkpoints.save(manager, state, config, env.observation_size, env.action_size)
+    manager.close()
 
     policy = pi_jax.load_policy(run_dir, seed=2)
     obs = np.random.default_rng(2).normal(size=(6, env.observation_size)).astype(np.float32)
