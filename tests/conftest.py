@@ -4,6 +4,8 @@ and a persistent XLA compilation cache (subprocess runs of the same config hit i
 import os
 import pathlib
 import shutil
+import subprocess
+import sys
 import tempfile
 
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(pathlib.Path(tempfile.gettempdir()) / "pi_jax_test_xla_cache"))
@@ -14,6 +16,14 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from pi_jax import config as config_lib  # noqa: E402
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+
+def run_sweep(*args, env=None, timeout=900) -> subprocess.CompletedProcess:
+    """`python -m pi_jax.sweep ARGS` from the repository's root, its output captured."""
+    command = [sys.executable, "-m", "pi_jax.sweep", *map(str, args)]
+    return subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
 
 
 def error_line(main, argv, capsys) -> str:

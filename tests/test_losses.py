@@ -30,6 +30,10 @@ def constant_value(params, obs):
     return jnp.broadcast_to(params["value"], obs.shape[:2])
 
 
+PARAMS = {"policy": {"mean": jnp.zeros(())}, "log_std": jnp.zeros((1,)), "value": {"value": jnp.ones(())}}
+"""Mean 0 and std 1 for every action, value 1 for every state."""
+
+
 def worked_batch():
     """One step of four environments whose probability ratios are 0.5, 1, 1.5 and 0.5."""
     ratios = np.array([0.5, 1.0, 1.5, 0.5])
@@ -51,8 +55,7 @@ def test_ppo_loss_clips_the_ratio_on_both_sides_and_the_value_step():
         clip_epsilon=0.2, normalize_advantages=False, clip_value_loss=True, value_coef=0.5, entropy_coef=0.01
     )
     batch, ratios = worked_batch()
-    params = {"policy": {"mean": jnp.zeros(())}, "log_std": jnp.zeros((1,)), "value": {"value": jnp.ones(())}}
-    loss, diagnostics = ppo_loss(params, batch, constant_policy, constant_value, config)
+    loss, diagnostics = ppo_loss(PARAMS, batch, constant_policy, constant_value, config)
 
     # min(r A, clip(r, 0.8, 1.2) A): 0.5 (r below the range, A > 0: the smaller, unclipped term),
     # 1.0, 1.2 (r above the range: clipped), -0.8 (A < 0: the clipped term is the smaller)
@@ -72,8 +75,7 @@ def test_ppo_loss_without_value_clipping_and_with_normalised_advantages():
         clip_epsilon=0.2, normalize_advantages=True, clip_value_loss=False, value_coef=0.5, entropy_coef=0.0
     )
     batch, ratios = worked_batch()
-    params = {"policy": {"mean": jnp.zeros(())}, "log_std": jnp.zeros((1,)), "value": {"value": jnp.ones(())}}
-    _, diagnostics = ppo_loss(params, batch, constant_policy, constant_value, config)
+    _, diagnostics = ppo_loss(PARAMS, batch, constant_policy, constant_value, config)
     assert float(diagnostics["value_loss"]) == pytest.approx(0.5 * np.mean([0.25, 0, 0, 4]), rel=1e-6)
     advantages = np.array([1.0, 1.0, 1.0, -1.0])
     advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)

@@ -15,7 +15,7 @@ import time
 
 import pytest
 import yaml
-from conftest import error_line
+from conftest import error_line, run_sweep
 
 from pi_jax import cli
 from pi_jax import config as config_lib
@@ -31,14 +31,7 @@ def write_sweep(path: pathlib.Path, **spec) -> pathlib.Path:
     return path
 
 
-def sweep(*args, timeout=900) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "pi_jax.sweep", *map(str, args)],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
+sweep = run_sweep
 
 
 def metric_rows(run_dir: pathlib.Path) -> list[tuple]:

@@ -11,11 +11,11 @@ import re
 import shutil
 import socket
 import subprocess
-import sys
 import time
 
 import pytest
 import yaml
+from conftest import run_sweep
 
 from pi_jax.run_dir import read_metrics, saved_updates
 
@@ -118,14 +118,7 @@ def wait_for_queue_to_empty(env, timeout=600.0) -> None:
 
 
 def sweep(env, *args) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "pi_jax.sweep", *map(str, args)],
-        cwd=ROOT,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    return run_sweep(*args, env=env, timeout=300)
 
 
 def test_a_grid_is_one_job_array_whose_cells_complete(slurm, tmp_path):
