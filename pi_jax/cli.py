@@ -9,7 +9,7 @@ import pathlib
 import sys
 
 from pi_jax import config as config_lib
-from pi_jax.config import ConfigError
+from pi_jax.config import ConfigError, step_count
 from pi_jax.errors import UserError, exit_with_error
 from pi_jax.run_dir import default_run_dir, load_run_config
 
@@ -56,21 +56,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
-
-
-def step_count(text: str) -> int:
-    """A whole number of steps as people write it: "2000000", "2_000_000", "2e6", "2.5e3"."""
-    try:
-        return int(text)  # also reads "2_000_000"
-    except ValueError:
-        pass
-    try:
-        value = float(text)
-    except ValueError:
-        value = None
-    if value is None or not value.is_integer():
-        raise ConfigError(f"--steps expects a whole number of env steps (2000000, 2_000_000 or 2e6), got {text!r}")
-    return int(value)
 
 
 def requested_values(args: argparse.Namespace) -> dict:

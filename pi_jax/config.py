@@ -247,6 +247,22 @@ def load(path: str | pathlib.Path, base: Config | None = None) -> Config:
     return from_dict(values, base)
 
 
+def step_count(text: str, flag: str = "--steps") -> int:
+    """A whole number of env steps as people write it: "2000000", "2_000_000", "2e6", "2.5e3";
+    ConfigError naming `flag` otherwise."""
+    try:
+        return int(text)  # also reads "2_000_000"
+    except ValueError:
+        pass
+    try:
+        value = float(text)
+    except ValueError:
+        value = None
+    if value is None or not value.is_integer():
+        raise ConfigError(f"{flag} expects a whole number of env steps (2000000, 2_000_000 or 2e6), got {text!r}")
+    return int(value)
+
+
 def parse_override(text: str) -> tuple[str, Any]:
     """Parses one `key=value` override; the value is read as YAML (`3e-4`, `[64, 64]`)."""
     key, sep, raw = text.partition("=")

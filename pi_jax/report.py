@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from pi_jax.config import POLICIES, ConfigError
+from pi_jax.config import POLICIES, ConfigError, step_count
 from pi_jax.errors import UserError, exit_with_error
 from pi_jax.run_dir import load_run_config, read_metrics
 
@@ -260,26 +260,62 @@ def markdown_table(header: list[str], rows: list[list[str]], bold: set[tuple[int
     return "\n".join(lines) + "\n"
 
 
-def plot_learning_curves(runs: Sequence[RunCurves], path: pathlib.Path) -> None:
-    """One panel per env; per run the mean over seeds with a +-1 std band."""
+def smoothed(env_steps: np.ndarray, values: np.ndarray, window: float) -> np.ndarray:
+    """[U] -> [U]: each point the mean of the finite values within +-window/2 env steps of it
+    (NaN where there are none); `window` 0 returns `values` as they are."""
+    values = np.asarray(values, dtype=float)
+    if window <= 0 or values.size == 0:
+        return values.copy()
+    finite = np.isfinite(values)
+    sums = np.concatenate([[0.0], np.cumsum(np.where(finite, values, 0.0))])
+    counts = np.concatenate([[0], np.cumsum(finite)])
+    low = np.searchsorted(env_steps, env_steps - window / 2, side="left")
+    high = np.searchsorted(env_steps, env_steps + window / 2, side="right")
+    n = counts[high] - counts[low]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0, (sums[high] - sums[low]) / n, np.nan)
+
+
+def default_window(runs: Sequence[RunCurves]) -> float:
+    """The smoothing window when none is given: 1/40 of the longest run, in env steps, to two
+    significant digits (50k for a 2M-step run)."""
+    longest = max((float(r.env_steps[-1]) for r in runs if len(r.env_steps)), default=0.0)
+    return float(f"{longest / 40:.2g}")
+
+
+def _mean_and_std(curves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std over seeds [S, U] -> [U], ignoring seeds without a value yet."""
+    with np.errstate(all="ignore"):
+        counts = np.isfinite(curves).sum(0)
+        return (np.where(counts > 0, np.nanmean(curves, 0), np.nan), np.where(counts > 0, np.nanstd(curves, 0), np.nan))
+
+
+def plot_learning_curves(runs: Sequence[RunCurves], path: pathlib.Path, window: float | None = None) -> float:
+    """One panel per env; per run the mean over seeds of each seed's curve smoothed over
+    `window` env steps (default `default_window`), a +-1 std band over seeds, and the raw
+    mean faint behind. Returns the window used."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import matplotlib.ticker
 
+    window = default_window(runs) if window is None else window
     envs = list(dict.fromkeys(r.env for r in runs))
     fig, axes = plt.subplots(1, len(envs), figsize=(5.5 * len(envs), 4), squeeze=False)
     for ax, env in zip(axes[0], envs):
         for run in (r for r in runs if r.env == env):
-            with np.errstate(all="ignore"):
-                counts = np.isfinite(run.returns).sum(0)
-                mean = np.where(
-                    counts > 0, np.nanmean(np.where(np.isfinite(run.returns), run.returns, np.nan), 0), np.nan
-                )
-                std = np.where(counts > 0, np.nanstd(run.returns, 0), np.nan)
             colour = POLICY_COLOURS.get(run.policy)
             label = f"{run.policy} ({len(run.seeds)} seed{'s' if len(run.seeds) != 1 else ''})"
+            if window > 0:
+                raw_mean, _ = _mean_and_std(run.returns)
+                ax.plot(run.env_steps, raw_mean, color=colour, linewidth=0.6, alpha=0.25)
+            curves = (
+                np.stack([smoothed(run.env_steps, seed, window) for seed in run.returns])
+                if len(run.seeds)
+                else run.returns
+            )
+            mean, std = _mean_and_std(curves)
             ax.plot(run.env_steps, mean, color=colour, label=label, linewidth=1.8)
             ax.fill_between(run.env_steps, mean - std, mean + std, color=colour, alpha=0.2, linewidth=0)
         ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(_steps_label))
@@ -288,10 +324,12 @@ def plot_learning_curves(runs: Sequence[RunCurves], path: pathlib.Path) -> None:
         ax.set_ylabel("episode return (training)")
         ax.grid(alpha=0.3)
         ax.legend(loc="best")
-    fig.suptitle("Learning curves: mean over seeds, band = ±1 std over seeds")
+    smoothing = f"\neach seed smoothed over {_steps_label(window)} env steps (raw mean faint)" if window > 0 else ""
+    fig.suptitle(f"Learning curves: mean over seeds, band ±1 std over seeds{smoothing}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return window
 
 
 def _steps_label(x: float, _position=None) -> str:
@@ -303,10 +341,14 @@ def _steps_label(x: float, _position=None) -> str:
 
 
 def write_report(
-    run_dirs: Sequence[str | pathlib.Path], out_dir: str | pathlib.Path, paper: bool = False
+    run_dirs: Sequence[str | pathlib.Path],
+    out_dir: str | pathlib.Path,
+    paper: bool = False,
+    smooth: float | None = None,
 ) -> dict[str, Any]:
     """Writes the PNG, table1.md and table1.csv to `out_dir`; returns paths, table and notes
-    (`claims`: PI against SCN and MLP, task by task, beside the paper's with `paper`)."""
+    (`claims`: PI against SCN and MLP, task by task, beside the paper's with `paper`).
+    `smooth`: the curves' smoothing window in env steps (None: `default_window`; 0: raw)."""
     runs = [load_run(d) for d in run_dirs]
     notes = [n for r in runs for n in r.notes] + version_notes(runs)
     for env in dict.fromkeys(r.env for r in runs):
@@ -326,8 +368,9 @@ def write_report(
     )
     with open(out_dir / "table1.csv", "w", newline="") as f:
         csv.writer(f).writerows([table.header, *table.rows])
-    plot_learning_curves(runs, out_dir / "learning_curves.png")
+    window = plot_learning_curves(runs, out_dir / "learning_curves.png", smooth)
     return {
+        "smoothing_window": window,
         "png": out_dir / "learning_curves.png",
         "markdown": out_dir / "table1.md",
         "csv": out_dir / "table1.csv",
@@ -344,9 +387,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
     parser.add_argument("--out", default="report", help="output folder (default: ./report)")
     parser.add_argument("--paper", action="store_true", help="add the paper's Table-1 values beside ours")
+    parser.add_argument(
+        "--smooth",
+        metavar="STEPS",
+        help="smooth each seed's curve over this many env steps, e.g. 50000 or 5e4 (default: 1/40 of the "
+        "longest run; 0: raw curves)",
+    )
     args = parser.parse_args(argv)
     try:
-        result = write_report(args.run_dirs, args.out, paper=args.paper)
+        smooth = None if args.smooth is None else float(step_count(args.smooth, "--smooth"))
+        if smooth is not None and smooth < 0:
+            raise ConfigError(f"--smooth must be 0 or more env steps, got {args.smooth!r}")
+        result = write_report(args.run_dirs, args.out, paper=args.paper, smooth=smooth)
     except UserError as error:
         exit_with_error(parser, error)
     print(markdown_table(result["header"], result["rows"], result["bold"]), end="")

@@ -44,7 +44,7 @@ from typing import Any
 import yaml
 
 from pi_jax import config as config_lib
-from pi_jax.config import Config, ConfigError
+from pi_jax.config import Config, ConfigError, step_count
 from pi_jax.errors import UserError, exit_with_error, first_line
 from pi_jax.run_dir import LOCK_FILE, holder, load_run_config, read_metrics, saved_updates
 
@@ -191,8 +191,6 @@ def load_sweep(name_or_path: str, out: str | None = None, steps: int | None = No
 
 
 def _steps(value: Any) -> int:
-    from pi_jax.cli import step_count
-
     return step_count(str(value))
 
 

@@ -136,3 +136,27 @@ def test_notebook_runs_top_to_bottom(tmp_path):
     assert "checkpoint at update" in text and "lstm" in text
     assert "Failed to import" not in text  # mujoco-mjx's probe for Warp is silenced
     assert list(tmp_path.glob("notebook-*/report/learning_curves.png"))
+
+
+def test_curves_are_smoothed_over_a_window_of_env_steps():
+    from pi_jax.report import smoothed
+
+    steps = np.array([0.0, 10, 20, 30, 40])
+    # each point: the mean of the finite values within +-10 env steps
+    np.testing.assert_allclose(smoothed(steps, [0, 0, 10, 10, np.nan], 20), [0, 10 / 3, 20 / 3, 10, 10])
+    np.testing.assert_array_equal(smoothed(steps, [0, 0, 10, 10, np.nan], 0), [0, 0, 10, 10, np.nan])
+    # before a seed's first finished episode there is nothing to average
+    np.testing.assert_array_equal(smoothed(steps[:3], [np.nan, np.nan, 5], 20), [np.nan, 5, 5])
+
+
+def test_report_smoothing_window_is_set_by_smooth(tiny_run, tmp_path, capsys):
+    run = tiny_run[0]
+    default = write_report([run], tmp_path / "a")["smoothing_window"]
+    assert default == 6.4  # 1/40 of the longest run (256 env steps per seed)
+    assert report_main([str(run), "--out", str(tmp_path / "b"), "--smooth", "1e2"]) == 0
+    assert report_main([str(run), "--out", str(tmp_path / "c"), "--smooth", "0"]) == 0
+    assert write_report([run], tmp_path / "d", smooth=0)["smoothing_window"] == 0
+    capsys.readouterr()
+    assert "--smooth expects a whole number of env steps" in error_line(
+        report_main, [str(run), "--smooth", "x"], capsys
+    )
