@@ -2,7 +2,11 @@
 
 import json
 
+import pytest
+
 from pi_jax.bench import main
+
+pytestmark = pytest.mark.slow  # compiles the trainer
 
 
 def test_bench_runs_on_a_tiny_size_and_writes_json(tmp_path, capsys):

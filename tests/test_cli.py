@@ -54,6 +54,7 @@ def test_existing_run_dir_is_refused(tmp_path, capsys):
     assert (tmp_path / "metrics.csv").read_text() == "precious\n"
 
 
+@pytest.mark.slow
 def test_bad_input_fails_before_importing_jax():
     """The error comes from the real script, fast: nothing is compiled or even imported."""
     code = (
@@ -65,6 +66,7 @@ def test_bad_input_fails_before_importing_jax():
     assert out.stdout.split() == ["False", "2"], out.stderr
 
 
+@pytest.mark.slow
 def test_tiny_run_writes_config_metrics_summary_and_tensorboard(tiny_config, tmp_path):
     run_dir = tmp_path / "run"
     proc = subprocess.run(

@@ -6,6 +6,8 @@ import pytest
 from pi_jax.config import TASKS
 from pi_jax.envs import Env
 
+pytestmark = pytest.mark.slow  # builds and steps MJX tasks
+
 
 @pytest.mark.parametrize("task", TASKS)
 def test_every_task_builds_by_name(task):

@@ -9,6 +9,8 @@ from conftest import error_line
 
 from pi_jax.evaluate import main as evaluate_main
 
+pytestmark = pytest.mark.slow  # trains and evaluates the tiny config
+
 
 def test_evaluate_reports_every_branch_and_writes_eval_json(resumed_run, capsys):
     run_dir, _, _ = resumed_run

@@ -9,6 +9,8 @@ import pi_jax
 from pi_jax.config import ConfigError
 from pi_jax.errors import UserError
 
+pytestmark = pytest.mark.slow  # trains the tiny config
+
 
 @pytest.mark.parametrize("policy_branch", ["all", "linear", "nonlinear", "lstm"])
 def test_load_policy_acts_like_the_trained_network(tiny_run, policy_branch):

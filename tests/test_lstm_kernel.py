@@ -8,7 +8,10 @@ import pytest
 from pi_jax import lstm, lstm_kernel
 from pi_jax.config import ConfigError
 
-pytestmark = pytest.mark.skipif(not lstm_kernel.available(), reason="no C++ compiler: the XLA loops are used")
+pytestmark = [
+    pytest.mark.slow,  # builds the kernel with g++ and compiles programs around it
+    pytest.mark.skipif(not lstm_kernel.available(), reason="no C++ compiler: the XLA loops are used"),
+]
 
 
 def random_problem(seeds: int, T: int, B: int, H: int, start_rate: float = 0.1):

@@ -45,6 +45,7 @@ def init(policy_name, **overrides):
     return module, params, carry, obs, starts
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("policy_name", POLICIES)
 def test_shapes_and_parameter_counts(policy_name):
     module, params, carry, obs, starts = init(policy_name)
@@ -60,6 +61,7 @@ def test_pi_parameter_count_for_hopper_is_24362():
     assert param_count(params) == 24362
 
 
+@pytest.mark.slow
 def test_lstm_size_and_layers_are_configurable():
     _, params, *_ = init("pi", lstm_hidden_size=128, lstm_layers=2)
     expected = dense(OBS, ACT) + mlp(OBS, [16, 16], ACT) + lstm_branch(OBS, 128, 2, 64)
@@ -75,6 +77,7 @@ def test_value_network_is_three_layers_with_one_output():
     assert param_count(params) == mlp(OBS, [64, 64], 1)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("policy_name", ["pi", "scn"])
 def test_policy_is_the_sum_of_its_branches(policy_name):
     module, params, carry, obs, starts = init(policy_name)
@@ -113,6 +116,7 @@ def test_stepping_one_at_a_time_equals_the_whole_sequence():
     np.testing.assert_allclose(whole, jnp.stack(steps), rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("loops", ["auto", "xla"])
 @pytest.mark.parametrize("layers", [1, 2])
 def test_fused_lstm_equals_the_scanned_cell_in_outputs_and_gradients(layers, loops, monkeypatch, request):

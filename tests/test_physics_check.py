@@ -1,7 +1,11 @@
 """The default MJX solver setting reproduces C MuJoCo on hopper; a starved one does not."""
 
+import pytest
+
 from pi_jax.config import Config
 from pi_jax.physics_check import compare
+
+pytestmark = pytest.mark.slow  # compiles MJX steps
 
 
 def test_default_line_search_matches_c_mujoco_and_one_iteration_does_not():

@@ -7,6 +7,7 @@ import pathlib
 import shutil
 
 import numpy as np
+import pytest
 from conftest import error_line
 
 from pi_jax.report import main as report_main
@@ -25,6 +26,7 @@ def by_hand(run_dir):
     }
 
 
+@pytest.mark.slow
 def test_report_of_two_runs(tiny_run, tmp_path):
     pi_dir = tiny_run[0]
     # A second run of another policy: a copy relabelled as `mlp`, one seed removed and cut short.
@@ -68,6 +70,7 @@ def relabelled(run_dir, out, env, policy, final_rewards):
     return out
 
 
+@pytest.mark.slow
 def test_report_beside_the_paper_marks_where_pi_beats_both(tiny_run, tmp_path):
     finals = {"pi": (3000, 2000), "scn": (2000, 2000), "mlp": (1000, 1500)}
     runs = [relabelled(tiny_run[0], tmp_path / p, "hopper", p, v) for p, v in finals.items()]
@@ -90,6 +93,7 @@ def test_report_beside_the_paper_marks_where_pi_beats_both(tiny_run, tmp_path):
     assert write_report(runs, tmp_path / "plain")["header"][4] == "final: pi"
 
 
+@pytest.mark.slow
 def test_report_notes_runs_made_with_different_library_versions(tiny_run, tmp_path):
     from pi_jax import versions
 
@@ -107,6 +111,7 @@ def test_report_notes_runs_made_with_different_library_versions(tiny_run, tmp_pa
     assert not any("versions" in n for n in write_report([pi_dir], tmp_path / "same")["notes"])
 
 
+@pytest.mark.slow
 def test_report_cli_bad_dir_and_empty_run(tiny_run, tmp_path, capsys):
     assert "not a pi_jax run directory" in error_line(report_main, [str(tmp_path)], capsys)
     empty = tmp_path / "empty"
@@ -117,6 +122,7 @@ def test_report_cli_bad_dir_and_empty_run(tiny_run, tmp_path, capsys):
     assert "no training episode has finished yet" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_notebook_runs_top_to_bottom(tmp_path):
     import nbclient
     import nbformat
@@ -149,6 +155,7 @@ def test_curves_are_smoothed_over_a_window_of_env_steps():
     np.testing.assert_array_equal(smoothed(steps[:3], [np.nan, np.nan, 5], 20), [np.nan, 5, 5])
 
 
+@pytest.mark.slow
 def test_report_smoothing_window_is_set_by_smooth(tiny_run, tmp_path, capsys):
     run = tiny_run[0]
     default = write_report([run], tmp_path / "a")["smoothing_window"]

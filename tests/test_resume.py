@@ -16,6 +16,8 @@ import pi_jax
 from pi_jax.cli import main as train_main
 from pi_jax.experiment import train
 
+pytestmark = pytest.mark.slow  # trains the tiny config, in-process and as subprocesses
+
 
 def snapshot(run_dir: pathlib.Path) -> dict:
     """Every file of a run directory with its hash: to show nothing was changed."""

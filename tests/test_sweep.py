@@ -145,6 +145,7 @@ def tiny_grid(tmp_path_factory):
     return out, result
 
 
+@pytest.mark.slow
 def test_a_grid_runs_every_cell_to_a_complete_evaluated_run(tiny_grid):
     out, result = tiny_grid
     assert result.returncode == 0, result.stdout + result.stderr
@@ -161,6 +162,7 @@ def test_a_grid_runs_every_cell_to_a_complete_evaluated_run(tiny_grid):
     assert "4 completed" in result.stdout
 
 
+@pytest.mark.slow
 def test_the_same_command_again_runs_nothing_and_status_shows_each_cell(tiny_grid):
     out, _ = tiny_grid
     metrics = sorted(out.glob("*/metrics.csv"))
@@ -177,6 +179,7 @@ def test_the_same_command_again_runs_nothing_and_status_shows_each_cell(tiny_gri
     assert row.split()[1:3] == ["completed", "256/256"] and row.split()[-1] == "yes"
 
 
+@pytest.mark.slow
 def test_a_cell_that_holds_another_config_is_refused_before_anything_runs(tiny_grid, tmp_path):
     out, _ = tiny_grid
     changed = write_sweep(
@@ -195,6 +198,7 @@ def test_a_cell_that_holds_another_config_is_refused_before_anything_runs(tiny_g
     )
 
 
+@pytest.mark.slow
 def test_a_locked_run_directory_is_refused_by_train(tiny_grid, capsys):
     out, _ = tiny_grid
     run = out / "inverted_pendulum-pi-checkpoint_every=1"
@@ -203,6 +207,7 @@ def test_a_locked_run_directory_is_refused_by_train(tiny_grid, capsys):
     assert f"is being trained by another process (pid {os.getpid()})" in err
 
 
+@pytest.mark.slow
 def test_a_cell_killed_with_sigkill_continues_from_its_checkpoint(tmp_path):
     """SIGKILL leaves no chance to save: the next invocation resumes from the last checkpoint
     and the run ends with the metrics of a run that was never stopped, row for row."""

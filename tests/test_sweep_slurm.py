@@ -19,6 +19,8 @@ from conftest import run_sweep
 
 from pi_jax.run_dir import read_metrics, saved_updates
 
+pytestmark = pytest.mark.slow  # starts a SLURM cluster and trains through it
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 DAEMONS = ("munged", "slurmctld", "slurmd", "sbatch", "squeue", "scontrol", "scancel")
 

@@ -14,6 +14,8 @@ from pi_jax.ppo.losses import gaussian
 from pi_jax.ppo.rollout import collect_rollout
 from pi_jax.ppo.trainer import PPOTrainer
 
+pytestmark = pytest.mark.slow  # compiles training programs
+
 
 def test_loss_replays_the_rollout_exactly(tiny_config):
     """Re-running the stored sequence from the stored carry gives the acting log-probs.
