@@ -14,7 +14,8 @@ loaded and runs as compiled. A second run of a config would print a wall of them
 `install()` routes this process's file descriptor 2 through a small filter process
 (`python -m pi_jax.stderr_filter`) that drops exactly those lines and copies everything else
 through as it arrives. A process rather than a thread, so that whatever this one writes just
-before it aborts still reaches the terminal. `PI_JAX_STDERR_FILTER=0` turns it off.
+before it aborts still reaches the terminal. `PI_JAX_STDERR_FILTER=0` turns it off; where the
+filter process cannot start (an embedded Python without an executable), stderr is left as it is.
 """
 
 from __future__ import annotations
@@ -80,8 +81,17 @@ def install() -> None:
         return
     _installed = True
     sys.stderr.flush()
-    original = os.dup(2)
-    child = subprocess.Popen([sys.executable, "-m", "pi_jax.stderr_filter"], stdin=subprocess.PIPE, stdout=original)
+    try:
+        original = os.dup(2)
+    except OSError:  # no stderr to filter
+        return
+    try:
+        if not sys.executable:
+            raise OSError("no Python executable to run the filter with")
+        child = subprocess.Popen([sys.executable, "-m", "pi_jax.stderr_filter"], stdin=subprocess.PIPE, stdout=original)
+    except OSError:  # the filter cannot start: stderr stays as it is, those two lines included
+        os.close(original)
+        return
     os.dup2(child.stdin.fileno(), 2)
     pipe = os.fstat(2)
     child.stdin.close()  # fd 2 is now the pipe's only write end here

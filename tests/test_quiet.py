@@ -51,3 +51,15 @@ def test_stderr_filter_in_a_real_process_keeps_the_last_words_of_an_abort():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=60)
     assert proc.returncode != 0
     assert proc.stderr == b"kept before the abort\n"
+
+
+def test_stderr_is_left_as_it_is_when_the_filter_process_cannot_start():
+    code = (
+        "import os, sys\n"
+        "sys.executable = ''\n"  # as in a Python embedded in another program
+        "from pi_jax import stderr_filter\n"
+        "stderr_filter.install()\n"
+        "os.write(2, b'still written\\n')\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=60)
+    assert proc.returncode == 0 and proc.stderr == b"still written\n"
