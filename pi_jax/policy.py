@@ -136,9 +136,18 @@ def load_seeds(path: str | pathlib.Path, step: int | None = None):
     manager = checkpoints.open_existing(run_dir)
     try:
         step = checkpoints.step_to_restore(manager, step)
-        meta = checkpoints.restore_meta(manager, step)
-        abstract = abstract_policy_tree(config, meta["observation_size"], meta["action_size"])
-        tree = checkpoints.restore_policy(manager, step, abstract)
+        try:
+            meta = checkpoints.restore_meta(manager, step)
+            abstract = abstract_policy_tree(config, meta["observation_size"], meta["action_size"])
+            tree = checkpoints.restore_policy(manager, step, abstract)
+        except checkpoints.CheckpointError as error:
+            older = checkpoints.newest_readable(manager, before=step)
+            if older is None:
+                hint = "and no older checkpoint can be read"
+            else:
+                hint = f"the newest older checkpoint that reads back whole is update {older}"
+                hint += f" (step={older}, or --step {older})"
+            raise checkpoints.CheckpointError(f"{error}; {hint}") from None
     finally:
         manager.close()
     return config, step, tree

@@ -1,9 +1,12 @@
 """pi_jax.load_policy: a saved policy acts as the trained network did, branch by branch, for
 every policy, from any checkpoint; bad requests are clear errors."""
 
+import shutil
+
 import jax
 import numpy as np
 import pytest
+from conftest import error_line
 
 import pi_jax
 from pi_jax.config import ConfigError
@@ -107,3 +110,15 @@ def test_save_then_load_gives_the_same_actions_for_every_policy(tiny_config, tmp
     np.testing.assert_allclose(actions, expected[0], rtol=1e-5, atol=1e-6)
     with pytest.raises(ConfigError, match=f"branch 'lstm' is not available for policy '{policy_name}'"):
         pi_jax.load_policy(run_dir, branch="lstm")
+
+
+def test_a_damaged_checkpoint_names_the_newest_readable_one(copy_of_run, capsys):
+    from pi_jax.evaluate import main as evaluate_main
+
+    shutil.rmtree(copy_of_run / "checkpoints" / "4" / "policy")  # what load_policy reads of it
+    hint = "the newest older checkpoint that reads back whole is update 2 (step=2, or --step 2)"
+    with pytest.raises(UserError, match="checkpoints/4 cannot be read") as info:
+        pi_jax.load_policy(copy_of_run)
+    assert hint in str(info.value)
+    assert hint in error_line(evaluate_main, [str(copy_of_run)], capsys)
+    assert pi_jax.load_policy(copy_of_run, step=2).step == 2
