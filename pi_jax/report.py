@@ -304,7 +304,7 @@ def plot_learning_curves(runs: Sequence[RunCurves], path: pathlib.Path, window: 
     envs = list(dict.fromkeys(r.env for r in runs))
     fig, axes = plt.subplots(1, len(envs), figsize=(5.5 * len(envs), 4), squeeze=False)
     for ax, env in zip(axes[0], envs):
-        for run in (r for r in runs if r.env == env):
+        for run in sorted((r for r in runs if r.env == env), key=lambda r: _policy_order(r.policy)):
             colour = POLICY_COLOURS.get(run.policy)
             label = f"{run.policy} ({len(run.seeds)} seed{'s' if len(run.seeds) != 1 else ''})"
             if window > 0:
@@ -330,6 +330,12 @@ def plot_learning_curves(runs: Sequence[RunCurves], path: pathlib.Path, window: 
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return window
+
+
+def _policy_order(policy: str) -> int:
+    """The paper's Table-1 policies first (pi, scn, mlp), then the others: legends and columns agree."""
+    order = list(dict.fromkeys((*TABLE_POLICIES, *POLICIES)))
+    return order.index(policy) if policy in order else len(order)
 
 
 def _steps_label(x: float, _position=None) -> str:
