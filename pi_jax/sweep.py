@@ -52,8 +52,6 @@ SWEEP_DIR = config_lib.CONFIG_DIR / "sweeps"
 SWEEP_KEYS = ("base", "out", "seeds", "steps", "set", "grid")
 NAMED_FIRST = ("env", "policy", "algorithm")
 """Grid keys that form the start of a cell's name, in this order, without `key=`."""
-RESUMABLE_CHANGES = ("total_steps",)
-"""Config keys in which a cell may differ from its directory's run: it is extended."""
 STATES = ("pending", "running", "interrupted", "completed", "diverged")
 
 
@@ -269,14 +267,16 @@ def check_config(cell: Cell) -> None:
     """ConfigError if the cell's directory holds a run of another config."""
     if not (cell.run_dir / "config.yaml").is_file():
         return
+    from pi_jax.cli import first_conflict  # the rule of train.py --resume: only total_steps may change
+
     saved = load_run_config(cell.run_dir)
-    for key in config_lib.FIELDS:
-        if key not in RESUMABLE_CHANGES and getattr(saved, key) != getattr(cell.config, key):
-            raise ConfigError(
-                f"cell {cell.name}: {str(cell.run_dir)!r} holds a run with {key}={getattr(saved, key)!r}, "
-                f"but the sweep asks for {key}={getattr(cell.config, key)!r}; "
-                "move that directory away or change the sweep's 'out'"
-            )
+    key = first_conflict(saved, cell.config, config_lib.FIELDS)
+    if key:
+        raise ConfigError(
+            f"cell {cell.name}: {str(cell.run_dir)!r} holds a run with {key}={getattr(saved, key)!r}, "
+            f"but the sweep asks for {key}={getattr(cell.config, key)!r}; "
+            "move that directory away or change the sweep's 'out'"
+        )
 
 
 def next_step(cell: Cell, status: CellStatus) -> str | None:
@@ -395,8 +395,8 @@ class CellJob:
 def status_table(cells: Sequence[Cell]) -> str:
     """A table of every cell: state, env steps per seed done/target, final reward so far, eval."""
     rows = [("cell", "state", "env steps/seed", "final reward", "eval")]
-    for cell in cells:
-        status = cell_status(cell)
+    statuses = [cell_status(cell) for cell in cells]  # each reads the cell's metrics.csv: once
+    for cell, status in zip(cells, statuses):
         state = status.state + (f" (pid {status.pid})" if status.state == "running" else "")
         reward = "-" if math.isnan(status.final_reward) else f"{status.final_reward:.1f}"
         rows.append(
@@ -413,7 +413,7 @@ def status_table(cells: Sequence[Cell]) -> str:
         "  ".join(text.ljust(w) if i < 2 else text.rjust(w) for i, (text, w) in enumerate(zip(row, widths)))
         for row in rows
     ]
-    counts = {s: sum(cell_status(c).state == s for c in cells) for s in STATES}
+    counts = {s: sum(status.state == s for status in statuses) for s in STATES}
     return "\n".join(lines + ["", ", ".join(f"{n} {s}" for s, n in counts.items() if n)])
 
 
