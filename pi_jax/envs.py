@@ -20,6 +20,8 @@ environment per update.
 from __future__ import annotations
 
 import functools
+import inspect
+import types
 import warnings
 from typing import Any, NamedTuple
 
@@ -33,6 +35,30 @@ from brax import envs as brax_envs
 from flax import struct
 
 from pi_jax.config import BACKENDS, TASKS, task_backend
+
+
+class _NumpyWithClipBounds(types.ModuleType):
+    """jax.numpy, but `clip` also takes the a_min/a_max keywords that jax 0.10 removed."""
+
+    def __getattr__(self, name: str):
+        return getattr(jnp, name)
+
+    @staticmethod
+    def clip(x, a_min=None, a_max=None, **bounds):
+        return jnp.clip(x, bounds.pop("min", a_min), bounds.pop("max", a_max), **bounds)
+
+
+def _let_brax_fluid_run_on_jax_0_10() -> None:
+    """brax 0.14.2's fluid forces (swimmer is the one task that has them) call
+    `jnp.clip(x, a_min=1e-12)`, which raises a TypeError on jax >= 0.10; the module alone gets
+    a jax.numpy that accepts it. No other brax module passes a_min or a_max."""
+    import brax.fluid
+
+    if "a_min" not in inspect.signature(jnp.clip).parameters:
+        brax.fluid.jp = _NumpyWithClipBounds("jax.numpy")
+
+
+_let_brax_fluid_run_on_jax_0_10()
 
 
 @struct.dataclass

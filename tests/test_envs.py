@@ -56,3 +56,13 @@ def test_time_limit_truncates_resets_and_keeps_the_final_observation():
     np.testing.assert_allclose(obs[2], first.obs, atol=1e-6)
     assert float(jnp.abs(info.final_obs[2] - first.obs).max()) > 1e-6
     np.testing.assert_allclose(info.final_obs[0], obs[0], atol=1e-6)
+
+
+def test_swimmer_steps_through_brax_fluid_forces():
+    # brax 0.14.2's fluid model calls jnp.clip(a_min=...), a TypeError on jax 0.10 without
+    # pi_jax.envs' shim; the swimmer moves through water, so its forces must be finite
+    env = Env("swimmer")
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    state, info = jax.jit(env.step)(state, jnp.ones(env.action_size))
+    assert np.isfinite(np.asarray(state.obs)).all() and np.isfinite(float(info.reward))
+    assert float(jnp.abs(state.core.pipeline_state.qd).sum()) > 0
