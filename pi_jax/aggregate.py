@@ -72,3 +72,18 @@ def interval(
     tail = 100 * (1 - confidence) / 2
     low, high = np.percentile(replicates, [tail, 100 - tail])
     return point, float(low), float(high)
+
+
+def iqm_curve(curves: np.ndarray, reps: int = 2_000, confidence: float = 0.95, seed: int = 0):
+    """[S, U] seed curves -> (IQM [U], low [U], high [U]): at each point the IQM over seeds and its
+    percentile CI over `reps` bootstrap resamples of the seeds (one draw of seeds for the whole
+    curve, as rliable's sample-efficiency curves). Points where a seed has no value yet are NaN."""
+    curves = np.asarray(curves, dtype=float)
+    rng = np.random.default_rng(seed)
+    rows = rng.integers(0, curves.shape[0], size=(reps, curves.shape[0]))
+    as_scores = lambda c: np.swapaxes(c, -1, -2)[..., None]  # noqa: E731  [..., S, U] -> [..., U, S, 1]
+    point = iqm(as_scores(curves))
+    tail = 100 * (1 - confidence) / 2
+    low, high = np.percentile(iqm(as_scores(curves[rows])), [tail, 100 - tail], axis=0)
+    complete = np.isfinite(curves).all(0)
+    return tuple(np.where(complete, x, np.nan) for x in (point, low, high))

@@ -24,6 +24,17 @@ BRANCHES = ("all", *POLICY_BRANCHES["pi"])
 
 def episode_returns(env, module, config, tree, weights, key, episodes: int, deterministic: bool):
     """Returns [episodes] of one seed: full episodes from fresh resets, no auto-reset counted."""
+    return play_episodes(env, module, config, tree, weights, key, episodes, deterministic)[0]
+
+
+def play_episodes(env, module, config, tree, weights, key, episodes: int, deterministic: bool, record=None):
+    """One seed's `episodes` full episodes from fresh resets, side by side for
+    `config.episode_length` steps, each counted until its first end (no auto-reset counted).
+
+    Returns (returns [episodes], trace): `trace` holds, for every step t the policy acted at,
+    `record(brax_state)` of the state it saw [T, episodes, ...] (None without `record`), the
+    step's reward [T, episodes] and whether the episode was still running then [T, episodes].
+    """
     import jax
     import jax.numpy as jnp
 
@@ -37,17 +48,19 @@ def episode_returns(env, module, config, tree, weights, key, episodes: int, dete
 
     def step(carry, step_key):
         env_state, policy_carry, alive, total, first = carry
+        seen = None if record is None else jax.vmap(record)(env_state.core)
         obs = normalize_observations(env_state.obs, obs_stats, config.normalize_observations)
         policy_carry, mean = policy_mean(apply, params["policy"], policy_carry, obs, jnp.full((episodes,), first))
         action = mean if deterministic else gaussian(mean, params["log_std"]).sample(step_key)
         env_state, info = step_envs(env, env_state, action)
+        trace = {"record": seen, "reward": info.reward, "running": alive}
         total = total + jnp.where(alive, info.reward, 0.0)
         alive = alive & ~info.done
-        return (env_state, policy_carry, alive, total, False), None
+        return (env_state, policy_carry, alive, total, False), trace
 
     init = (state, module.initial_carry((episodes,)), jnp.ones(episodes, bool), jnp.zeros(episodes), True)
-    (_, _, _, total, _), _ = jax.lax.scan(step, init, jax.random.split(act_key, config.episode_length))
-    return total
+    (_, _, _, total, _), trace = jax.lax.scan(step, init, jax.random.split(act_key, config.episode_length))
+    return total, trace
 
 
 def build_evaluator(config, action_size: int, episodes: int, deterministic: bool):

@@ -1,11 +1,14 @@
 """Learning curves and a Table-1 report from run directories.
 
-    python -m pi_jax.report RUN_DIR [RUN_DIR ...] [--out DIR] [--paper]
+    python -m pi_jax.report RUN_DIR [RUN_DIR ...] [--out DIR] [--paper] [--smooth STEPS] [--band std|iqm]
 
-writes DIR/learning_curves.png (one panel per env, one colour per policy: the
-mean over seeds as a line, +- one standard deviation over seeds as a band),
+writes DIR/learning_curves.png (one panel per env, one colour per policy: each seed's
+curve smoothed, then the mean over seeds as a line and +- one standard deviation over
+seeds as a band, or with `--band iqm` the IQM over seeds and its 95% bootstrap CI),
 DIR/table1.md and DIR/table1.csv (rows: tasks; columns: average and final reward
-per policy, mean +- std over seeds), and prints the table and any notes.
+per policy, mean +- std over seeds), DIR/aggregate.md and DIR/aggregate.png (normalised
+scores across tasks: IQM, mean and P(PI > rival) with stratified-bootstrap CIs;
+pi_jax.aggregate_report), and prints the tables and any notes.
 `--paper` adds the paper's Table-1 value after each of ours (pi_jax/data/paper_table1.csv)
 and counts, metric by metric, the tasks on which PI beats SCN and MLP in both.
 In the markdown table, PI's value is in bold where it beats every other policy shown.
@@ -24,13 +27,17 @@ import json
 import math
 import pathlib
 import sys
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
+from pi_jax import aggregate
+from pi_jax.aggregate_report import write_aggregates
 from pi_jax.config import POLICIES, ConfigError, step_count
 from pi_jax.errors import UserError, exit_with_error
+from pi_jax.random_scores import RANDOM_SCORES
 from pi_jax.run_dir import load_run_config, read_metrics
 
 POLICY_COLOURS = {
@@ -285,15 +292,23 @@ def default_window(runs: Sequence[RunCurves]) -> float:
 
 def _mean_and_std(curves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Mean and std over seeds [S, U] -> [U], ignoring seeds without a value yet."""
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # nanmean/nanstd of all-NaN columns, masked below
         counts = np.isfinite(curves).sum(0)
         return (np.where(counts > 0, np.nanmean(curves, 0), np.nan), np.where(counts > 0, np.nanstd(curves, 0), np.nan))
 
 
-def plot_learning_curves(runs: Sequence[RunCurves], path: pathlib.Path, window: float | None = None) -> float:
-    """One panel per env; per run the mean over seeds of each seed's curve smoothed over
-    `window` env steps (default `default_window`), a +-1 std band over seeds, and the raw
-    mean faint behind. Returns the window used."""
+BANDS = ("std", "iqm")
+"""What a curve shows: the mean over seeds with a +-1 std band, or the IQM over seeds with its
+95% bootstrap CI (rliable's sample-efficiency curves)."""
+
+
+def plot_learning_curves(
+    runs: Sequence[RunCurves], path: pathlib.Path, window: float | None = None, band: str = "std"
+) -> float:
+    """One panel per env; per run each seed's curve smoothed over `window` env steps (default
+    `default_window`), then the mean over seeds and a +-1 std band (`band` "std") or the IQM
+    over seeds and its 95% bootstrap CI ("iqm"), and the raw mean faint behind. Returns the window used."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -315,9 +330,13 @@ def plot_learning_curves(runs: Sequence[RunCurves], path: pathlib.Path, window: 
                 if len(run.seeds)
                 else run.returns
             )
-            mean, std = _mean_and_std(curves)
-            ax.plot(run.env_steps, mean, color=colour, label=label, linewidth=1.8)
-            ax.fill_between(run.env_steps, mean - std, mean + std, color=colour, alpha=0.2, linewidth=0)
+            if band == "iqm":
+                line, low, high = aggregate.iqm_curve(curves)
+            else:
+                line, std = _mean_and_std(curves)
+                low, high = line - std, line + std
+            ax.plot(run.env_steps, line, color=colour, label=label, linewidth=1.8)
+            ax.fill_between(run.env_steps, low, high, color=colour, alpha=0.2, linewidth=0)
         ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(_steps_label))
         ax.set_title(env)
         ax.set_xlabel("env steps per seed")
@@ -325,7 +344,8 @@ def plot_learning_curves(runs: Sequence[RunCurves], path: pathlib.Path, window: 
         ax.grid(alpha=0.3)
         ax.legend(loc="best")
     smoothing = f"\neach seed smoothed over {_steps_label(window)} env steps (raw mean faint)" if window > 0 else ""
-    fig.suptitle(f"Learning curves: mean over seeds, band ±1 std over seeds{smoothing}", fontsize=10)
+    shown = "IQM over seeds, band its 95% bootstrap CI" if band == "iqm" else "mean over seeds, band ±1 std over seeds"
+    fig.suptitle(f"Learning curves: {shown}{smoothing}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -351,10 +371,14 @@ def write_report(
     out_dir: str | pathlib.Path,
     paper: bool = False,
     smooth: float | None = None,
+    band: str = "std",
+    random_scores: str | pathlib.Path = RANDOM_SCORES,
 ) -> dict[str, Any]:
-    """Writes the PNG, table1.md and table1.csv to `out_dir`; returns paths, table and notes
-    (`claims`: PI against SCN and MLP, task by task, beside the paper's with `paper`).
-    `smooth`: the curves' smoothing window in env steps (None: `default_window`; 0: raw)."""
+    """Writes learning_curves.png, table1.md, table1.csv and (where the runs allow, see
+    pi_jax.aggregate_report) aggregate.md and aggregate.png to `out_dir`; returns paths, table,
+    aggregates and notes (`claims`: PI against SCN and MLP, task by task, beside the paper's
+    with `paper`). `smooth`: the curves' smoothing window in env steps (None: `default_window`;
+    0: raw); `band`: one of BANDS; `random_scores`: the CSV of untrained-policy returns."""
     runs = [load_run(d) for d in run_dirs]
     notes = [n for r in runs for n in r.notes] + version_notes(runs)
     for env in dict.fromkeys(r.env for r in runs):
@@ -374,8 +398,14 @@ def write_report(
     )
     with open(out_dir / "table1.csv", "w", newline="") as f:
         csv.writer(f).writerows([table.header, *table.rows])
-    window = plot_learning_curves(runs, out_dir / "learning_curves.png", smooth)
+    window = plot_learning_curves(runs, out_dir / "learning_curves.png", smooth, band)
+    policies = sorted(dict.fromkeys(r.policy for r in runs), key=_policy_order)
+    aggregates, aggregate_notes = write_aggregates(
+        runs, out_dir, policies, paper_table(), POLICY_COLOURS, random_scores
+    )
+    notes += aggregate_notes
     return {
+        "aggregates": aggregates,
         "smoothing_window": window,
         "png": out_dir / "learning_curves.png",
         "markdown": out_dir / "table1.md",
@@ -399,12 +429,18 @@ def main(argv: list[str] | None = None) -> int:
         help="smooth each seed's curve over this many env steps, e.g. 50000 or 5e4 (default: 1/40 of the "
         "longest run; 0: raw curves)",
     )
+    parser.add_argument(
+        "--band",
+        choices=BANDS,
+        default="std",
+        help="curves: mean with a +-1 std band over seeds (default), or IQM with its 95%% bootstrap CI",
+    )
     args = parser.parse_args(argv)
     try:
         smooth = None if args.smooth is None else float(step_count(args.smooth, "--smooth"))
         if smooth is not None and smooth < 0:
             raise ConfigError(f"--smooth must be 0 or more env steps, got {args.smooth!r}")
-        result = write_report(args.run_dirs, args.out, paper=args.paper, smooth=smooth)
+        result = write_report(args.run_dirs, args.out, paper=args.paper, smooth=smooth, band=args.band)
     except UserError as error:
         exit_with_error(parser, error)
     print(markdown_table(result["header"], result["rows"], result["bold"]), end="")
@@ -412,7 +448,11 @@ def main(argv: list[str] | None = None) -> int:
         print(claim)
     for note in result["notes"]:
         print(f"note: {note}")
-    print(f"written: {result['png']}, {result['markdown']}, {result['csv']}")
+    written = [result["png"], result["markdown"], result["csv"]]
+    if result["aggregates"]:
+        print((pathlib.Path(args.out) / "aggregate.md").read_text().split("\nNote: ")[0], end="")
+        written += [pathlib.Path(args.out) / name for name in ("aggregate.md", "aggregate.png")]
+    print("written: " + ", ".join(map(str, written)))
     return 0
 
 

@@ -1,0 +1,90 @@
+"""Aggregates across tasks in the report: normalisation by hand, the tasks that take part, and
+the report's aggregate.md on the committed Table-1 results."""
+
+import json
+import math
+import pathlib
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from pi_jax.aggregate_report import normalise, paper_best, score_matrices, write_aggregates
+from pi_jax.random_scores import read_random_scores, write_random_scores
+from pi_jax.report import POLICY_COLOURS, RunCurves, paper_table, write_report
+
+PUBLISHED = {("a", "final_reward", "pi"): 110.0, ("a", "final_reward", "mlp"): 60.0, ("b", "final_reward", "mlp"): 5.0}
+RANDOM = {"a": 10.0, "b": -5.0}
+
+
+def run(env, policy, finals):
+    seeds = list(range(1, len(finals) + 1))
+    final = dict(zip(seeds, finals))
+    empty = np.zeros((len(seeds), 0))
+    return RunCurves(pathlib.Path(f"{env}-{policy}"), env, policy, seeds, np.zeros(0), empty, final, final, None, [])
+
+
+def test_scores_are_normalised_between_the_random_policy_and_the_papers_best():
+    assert paper_best(PUBLISHED, "a") == 110.0 and paper_best(PUBLISHED, "c") is None
+    assert normalise(60.0, 10.0, 110.0) == 0.5
+    runs = [run("a", "pi", [10.0, 110.0, 60.0]), run("a", "mlp", [35.0, 35.0, 35.0]), run("b", "pi", [0.0] * 3)]
+    runs.append(run("b", "mlp", [5.0, -5.0, 0.0]))
+    matrices = score_matrices(runs, ["pi", "mlp"], RANDOM, PUBLISHED)
+    assert matrices.tasks == ["a", "b"] and matrices.notes == []
+    np.testing.assert_allclose(matrices.scores["pi"], [[0.0, 0.5], [1.0, 0.5], [0.5, 0.5]])
+    np.testing.assert_allclose(matrices.scores["mlp"], [[0.25, 1.0], [0.25, 0.0], [0.25, 0.5]])
+
+
+def test_a_task_without_every_policy_or_a_random_score_is_left_out_and_said_so():
+    runs = [run("a", "pi", [1.0, 2.0]), run("a", "mlp", [1.0, 2.0]), run("b", "pi", [1.0, 2.0])]
+    runs += [run("c", "pi", [1.0]), run("c", "mlp", [1.0])]
+    matrices = score_matrices(runs, ["pi", "mlp"], RANDOM, PUBLISHED)
+    assert matrices.tasks == ["a"]
+    assert matrices.notes == [
+        "aggregate: b left out (no final reward for mlp)",
+        "aggregate: c left out (no random-policy score; python -m pi_jax.random_scores)",
+    ]
+    nan_seed = run("a", "pi", [math.nan, 50.0])
+    assert score_matrices([nan_seed, runs[1]], ["pi", "mlp"], RANDOM, PUBLISHED).scores["pi"].shape == (1, 1)
+
+
+def test_identical_and_shifted_policies_give_the_known_probabilities(tmp_path):
+    rng = np.random.default_rng(0)
+    finals = {task: list(rng.uniform(20.0, 100.0, size=5)) for task in ("a", "b")}
+    runs = [run(t, p, finals[t]) for t in finals for p in ("pi", "scn")]
+    runs += [run(t, "mlp", [f - 200.0 for f in finals[t]]) for t in finals]  # below every other run
+    published = PUBLISHED | {("b", "final_reward", "pi"): 100.0}
+    scores = tmp_path / "random.csv"
+    write_random_scores(
+        scores, [{"task": t, "random": r, "std": 0.0, "seeds": 1, "episodes": 1} for t, r in RANDOM.items()]
+    )
+    result, notes = write_aggregates(runs, tmp_path, ["pi", "scn", "mlp"], published, POLICY_COLOURS, scores, reps=2000)
+    assert notes == [] and result["tasks"] == ["a", "b"]
+    point, low, high = result["improvement"]["scn"]
+    assert point == 0.5 and low < 0.5 < high
+    assert result["improvement"]["mlp"] == (1.0, 1.0, 1.0)
+    table = (tmp_path / "aggregate.md").read_text()
+    assert "| P(pi > scn) | 0.50 [" in table and "| P(pi > mlp) | 1.00 [1.00, 1.00] |" in table
+    assert (tmp_path / "aggregate.png").stat().st_size > 10_000
+
+
+def test_random_scores_round_trip_and_a_bad_file_is_a_config_error(tmp_path):
+    rows = [{"task": "hopper", "random": 14.254, "std": 9.03, "seeds": 5, "episodes": 10}]
+    write_random_scores(tmp_path / "r.csv", rows)
+    assert read_random_scores(tmp_path / "r.csv") == {"hopper": 14.25}
+    with pytest.raises(ValueError, match="cannot read random-policy scores"):
+        read_random_scores(tmp_path / "missing.csv")
+    assert set(read_random_scores()) >= {"hopper", "walker2d", "halfcheetah", "ant", "humanoid", "reacher"}
+
+
+def test_report_of_the_committed_hopper_runs_writes_the_aggregates(tmp_path):
+    cells = sorted((ROOT / "results" / "table1").glob("hopper-*"))
+    assert [c.name for c in cells] == ["hopper-mlp", "hopper-pi", "hopper-scn"]
+    result = write_report(cells, tmp_path)
+    assert result["aggregates"]["tasks"] == ["hopper"]
+    assert set(result["aggregates"]["per_policy"]) == {"pi", "scn", "mlp"}
+    random, best = read_random_scores()["hopper"], paper_table()[("hopper", "final_reward", "pi")]
+    per_seed = json.loads((ROOT / "results/table1/hopper-pi/summary.json").read_text())["per_seed"]
+    expected = np.mean([(s["final_reward"] - random) / (best - random) for s in per_seed.values()])
+    assert result["aggregates"]["per_policy"]["pi"]["mean"][0] == pytest.approx(expected)
+    assert "| pi | " in (tmp_path / "aggregate.md").read_text()
