@@ -1,0 +1,312 @@
+"""Watch a saved policy: `python -m pi_jax.render RUN_DIR --out FILE [options]`.
+
+Plays N episodes of one seed's saved policy in one compiled program (the evaluator of
+`pi_jax.evaluate`, recording the physics state the policy saw at every step), then draws
+those states with MuJoCo's own renderer (`mujoco.Renderer`) on the task's model, one episode
+after another, with the task, the step and the return so far on a strip below each frame.
+
+    FILE.mp4   H.264 through imageio-ffmpeg (its wheel ships ffmpeg)
+    FILE.gif   through imageio's Pillow plugin
+    FILE.html  brax's interactive viewer (brax.io.html), which needs no OpenGL
+
+`--branches` (a `pi` run) draws the whole policy and each branch alone side by side, from the
+same episode start and with the same action noise: the paper's branch ablation, watched.
+
+Rendering is headless: with no display, MuJoCo is asked for an EGL context (MUJOCO_GL=egl,
+set here unless the caller chose one); Mesa's software EGL works without a GPU. Without an
+OpenGL context, .mp4 and .gif stop with one line saying what to install (exit 2).
+"""
+
+from __future__ import annotations
+
+import os
+
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"  # before mujoco is imported: it reads MUJOCO_GL once
+
+import argparse
+import dataclasses
+import functools
+import math
+import pathlib
+import sys
+
+import numpy as np
+
+from pi_jax.errors import UserError, exit_with_error
+
+FORMATS = (".mp4", ".gif", ".html")
+CAPTION_HEIGHT = 30
+"""Pixels of the two-line text strip below each frame."""
+GL_PACKAGES = "Debian/Ubuntu: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri (MUJOCO_GL=egl)"
+
+
+class RenderError(UserError):
+    """Rendering cannot start (no OpenGL context, an output it cannot write)."""
+
+
+@dataclasses.dataclass
+class Episodes:
+    """What one policy did: per episode its physics positions and rewards, step by step."""
+
+    label: str
+    qpos: list[np.ndarray]
+    """Per episode [L, nq]: the generalised positions the policy saw, L its length."""
+    rewards: list[np.ndarray]
+    """Per episode [L]: the reward of each step."""
+    body_pos: list[np.ndarray]
+    """Per episode [L, bodies, 3] world positions of the bodies (brax's `x.pos`, for html)."""
+    body_rot: list[np.ndarray]
+    """Per episode [L, bodies, 4] orientations (quaternions)."""
+
+
+def check_output(path: pathlib.Path) -> None:
+    if path.suffix not in FORMATS:
+        raise RenderError(f"--out must end in {', '.join(FORMATS)}, got {str(path)!r}")
+    if path.is_dir():
+        raise RenderError(f"--out {str(path)!r} is a folder; give a file name")
+
+
+def check_opengl() -> None:
+    """Makes (and frees) a tiny offscreen context, so a machine without OpenGL fails in a second."""
+    try:
+        import mujoco
+
+        model = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom size='.1'/></worldbody></mujoco>")
+        mujoco.Renderer(model, 8, 8).close()
+    except Exception as error:  # mujoco raises FatalError, ImportError or RuntimeError by backend
+        backend = os.environ.get("MUJOCO_GL", "(unset)")
+        raise RenderError(
+            f"no OpenGL context for MuJoCo's renderer (MUJOCO_GL={backend}: {str(error).splitlines()[0]}); "
+            f"install {GL_PACKAGES}, or write --out FILE.html, which needs none"
+        ) from None
+
+
+def play(run_dir, seed: int, step: int | None, branches, episodes: int, deterministic: bool):
+    """(config, env, checkpoint update, [Episodes per branch]): one compiled rollout, reused per branch."""
+    import jax
+
+    from pi_jax.envs import Env
+    from pi_jax.evaluate import play_episodes
+    from pi_jax.networks import make_policy
+    from pi_jax.policy import branch_weights, check_branch, check_seed, load_seeds
+
+    config, step, tree = load_seeds(run_dir, step)
+    check_seed(config, seed)
+    for branch in branches:
+        check_branch(config.policy, branch)
+    one = jax.tree.map(lambda x: x[seed - 1], tree)
+    env = Env.from_config(config)
+    module = make_policy(config, int(one["params"]["log_std"].shape[-1]))
+
+    def physics(core):
+        state = core.pipeline_state
+        return {"qpos": state.q, "body_pos": state.x.pos, "body_rot": state.x.rot}
+
+    rollout = jax.jit(
+        functools.partial(
+            play_episodes,
+            env,
+            module,
+            config,
+            episodes=episodes,
+            deterministic=deterministic,
+            record=physics,
+        )
+    )
+    key = jax.random.fold_in(jax.random.PRNGKey(30_000), seed)  # one start and noise for every branch
+    played = []
+    for branch in branches:
+        _, trace = jax.device_get(rollout(one, branch_weights(config.policy, branch), key))
+        lengths = trace["running"].sum(0)
+        per_episode = lambda x, lengths=lengths: [x[:n, i] for i, n in enumerate(lengths)]  # noqa: E731
+        played.append(
+            Episodes(
+                label=config.policy if branch == "all" else f"{config.policy}: {branch} alone",
+                qpos=per_episode(trace["record"]["qpos"]),
+                rewards=per_episode(trace["reward"]),
+                body_pos=per_episode(trace["record"]["body_pos"]),
+                body_rot=per_episode(trace["record"]["body_rot"]),
+            )
+        )
+    return config, env, step, played
+
+
+def frame_skip(dt: float, fps: float) -> int:
+    """Physics steps per video frame, so that the video plays at about real time at `fps`."""
+    return max(1, round(1.0 / (dt * fps)))
+
+
+def caption(image: np.ndarray, text: str) -> np.ndarray:
+    """[H, W, 3] -> [H + CAPTION_HEIGHT, W, 3]: `text` on a dark strip below the frame."""
+    from PIL import Image, ImageDraw
+
+    strip = Image.new("RGB", (image.shape[1], CAPTION_HEIGHT), (24, 24, 24))
+    ImageDraw.Draw(strip).multiline_text((5, 3), text, fill=(235, 235, 235), spacing=2)
+    return np.concatenate([image, np.asarray(strip)], axis=0)
+
+
+def draw(mj_model, played: Episodes, title: str, skip: int, width: int, height: int) -> list[np.ndarray]:
+    """Frames of every episode, one after another: every `skip`-th step, captioned."""
+    import mujoco
+
+    model = mj_model.__copy__()
+    model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
+    model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+    data = mujoco.MjData(model)
+    camera = "track" if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "track") >= 0 else -1
+    frames = []
+    with mujoco.Renderer(model, height, width) as renderer:
+        for number, (qpos, rewards) in enumerate(zip(played.qpos, played.rewards), start=1):
+            returns = np.cumsum(rewards)
+            for t in range(0, len(qpos), skip):
+                data.qpos[:] = qpos[t]
+                mujoco.mj_forward(model, data)
+                renderer.update_scene(data, camera=camera)
+                episode = f"  episode {number}/{len(played.qpos)}" if len(played.qpos) > 1 else ""
+                text = f"{title}: {played.label}\nstep {t + 1}  return {returns[t]:.1f}{episode}"
+                frames.append(caption(renderer.render(), text))
+    return frames
+
+
+def side_by_side(videos: list[list[np.ndarray]]) -> list[np.ndarray]:
+    """Frames of several videos tiled (two columns from three on), each held on its last frame."""
+    columns = len(videos) if len(videos) <= 2 else 2
+    rows = math.ceil(len(videos) / columns)
+    blank = np.zeros_like(videos[0][0])
+    tiled = []
+    for t in range(max(len(v) for v in videos)):
+        tiles = [v[min(t, len(v) - 1)] for v in videos] + [blank] * (rows * columns - len(videos))
+        tiled.append(np.concatenate([np.concatenate(tiles[r * columns : (r + 1) * columns], 1) for r in range(rows)]))
+    return tiled
+
+
+def write_video(path: pathlib.Path, frames: list[np.ndarray], fps: float) -> None:
+    import imageio.v2 as imageio
+
+    if path.suffix == ".gif":
+        imageio.mimwrite(path, frames, duration=1000.0 / fps, loop=0)
+    else:
+        imageio.mimwrite(path, frames, fps=fps, codec="libx264", quality=7, macro_block_size=2)
+
+
+def write_html(path: pathlib.Path, env, played: Episodes) -> None:
+    """brax's viewer of the first policy's episodes, one after another."""
+    import types
+
+    from brax.base import Transform
+    from brax.io import html
+
+    states = [
+        types.SimpleNamespace(x=Transform(pos=pos, rot=rot))
+        for positions, rotations in zip(played.body_pos, played.body_rot)
+        for pos, rot in zip(positions, rotations)
+    ]
+    path.write_text(html.render(env.brax_env.sys, states))
+
+
+def render(
+    run_dir,
+    out: str | pathlib.Path,
+    seed: int = 1,
+    step: int | None = None,
+    branch: str = "all",
+    all_branches: bool = False,
+    episodes: int = 1,
+    deterministic: bool = True,
+    fps: float = 30.0,
+    width: int = 480,
+    height: int = 360,
+) -> dict:
+    """Writes the video (or html) and returns what was drawn: frames, episode lengths and returns."""
+    from pi_jax.config import POLICY_BRANCHES
+
+    out = pathlib.Path(out)
+    check_output(out)
+    if out.suffix != ".html":
+        check_opengl()
+    from pi_jax.policy import check_branch, check_seed, locate
+    from pi_jax.run_dir import load_run_config
+
+    config = load_run_config(locate(run_dir, step)[0])  # the cheap checks, before any compile
+    check_seed(config, seed)
+    check_branch(config.policy, branch)
+    if all_branches and config.policy not in POLICY_BRANCHES:
+        raise RenderError(
+            f"--branches needs a policy with branches ({', '.join(POLICY_BRANCHES)}), not {config.policy!r}"
+        )
+    branches = ["all", *POLICY_BRANCHES[config.policy]] if all_branches else [branch]
+    config, env, step, played = play(run_dir, seed, step, branches, episodes, deterministic)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    result = {
+        "checkpoint_update": step,
+        "episode_lengths": {p.label: [len(q) for q in p.qpos] for p in played},
+        "returns": {p.label: [float(r.sum()) for r in p.rewards] for p in played},
+    }
+    if out.suffix == ".html":
+        write_html(out, env, played[0])
+        return {**result, "frames": sum(len(q) for q in played[0].qpos), "fps": None}
+    dt = float(env.brax_env.dt)
+    skip = frame_skip(dt, fps)
+    title = f"{config.env} seed {seed}"  # the caption's first line: "hopper seed 1: pi: lstm alone"
+    videos = [draw(env.brax_env.sys.mj_model, p, title, skip, width, height) for p in played]
+    frames = side_by_side(videos) if len(videos) > 1 else videos[0]
+    write_video(out, frames, 1.0 / (dt * skip))
+    return {**result, "frames": len(frames), "fps": 1.0 / (dt * skip), "frame_shape": frames[0].shape}
+
+
+def main(argv: list[str] | None = None) -> int:
+    from pi_jax.evaluate import BRANCHES
+
+    parser = argparse.ArgumentParser(prog="python -m pi_jax.render", description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir", help="a run directory, or one checkpoint step folder in it")
+    parser.add_argument("--out", required=True, help="the file to write: .mp4, .gif or .html")
+    parser.add_argument("--seed", type=int, default=1, help="which seed's policy (default 1)")
+    parser.add_argument("--step", type=int, help="checkpoint update to load (default: latest)")
+    parser.add_argument("--branch", default="all", choices=BRANCHES, help="the whole policy (all) or one branch alone")
+    parser.add_argument(
+        "--branches", action="store_true", help="a pi run: the whole policy and each branch alone, side by side"
+    )
+    parser.add_argument("--episodes", type=int, default=1, help="episodes, one after another (default 1)")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument(
+        "--deterministic", dest="deterministic", action="store_true", default=True, help="act with the mean (default)"
+    )
+    mode.add_argument("--stochastic", dest="deterministic", action="store_false", help="sample actions")
+    parser.add_argument(
+        "--fps", type=float, default=30.0, help="about this many frames per second, real time (default 30)"
+    )
+    parser.add_argument("--width", type=int, default=480, help="frame width in pixels (default 480)")
+    parser.add_argument("--height", type=int, default=360, help="frame height in pixels (default 360)")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        exit_with_error(parser, f"--episodes must be at least 1, got {args.episodes}")
+    if args.fps <= 0 or args.width < 16 or args.height < 16:
+        exit_with_error(parser, "--fps must be positive and --width, --height at least 16 pixels")
+    if args.branches and args.branch != "all":
+        exit_with_error(parser, "--branches draws every branch; leave out --branch")
+    try:
+        result = render(
+            args.run_dir,
+            args.out,
+            seed=args.seed,
+            step=args.step,
+            branch=args.branch,
+            all_branches=args.branches,
+            episodes=args.episodes,
+            deterministic=args.deterministic,
+            fps=args.fps,
+            width=args.width,
+            height=args.height,
+        )
+    except UserError as error:
+        exit_with_error(parser, error)
+    for label, returns in result["returns"].items():
+        lengths = result["episode_lengths"][label]
+        print(f"{label}: " + ", ".join(f"return {r:.1f} over {n} steps" for r, n in zip(returns, lengths)))
+    print(f"written {args.out}: {result['frames']} frames, checkpoint update {result['checkpoint_update']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
