@@ -30,6 +30,8 @@ TASKS = (
     "inverted_pendulum",
     "inverted_double_pendulum",
 )
+PAPER_TASKS = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid", "reacher", "swimmer")
+"""The seven tasks of the paper's Table 1, its main ones first: the row order of reports."""
 POLICIES = ("pi", "mlp", "scn", "linear", "nonlinear", "lstm")
 POLICY_BRANCHES: dict[str, tuple[str, ...]] = {
     "pi": ("linear", "nonlinear", "lstm"),

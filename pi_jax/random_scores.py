@@ -17,12 +17,10 @@ import csv
 import pathlib
 import sys
 
-from pi_jax.config import TASKS, ConfigError
+from pi_jax.config import PAPER_TASKS, TASKS, ConfigError
 from pi_jax.errors import UserError, exit_with_error, first_line
 
 RANDOM_SCORES = pathlib.Path(__file__).resolve().parent / "data" / "random_scores.csv"
-PAPER_TASKS = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid", "reacher", "swimmer")
-"""The seven tasks of the paper's Table 1, in its order of importance (main tasks first)."""
 
 
 def untrained_returns(task: str, episodes: int, seeds: int, policy: str = "mlp"):

@@ -146,8 +146,11 @@ def caption(image: np.ndarray, text: str) -> np.ndarray:
     return np.concatenate([image, np.asarray(strip)], axis=0)
 
 
-def draw(mj_model, played: Episodes, title: str, skip: int, width: int, height: int) -> list[np.ndarray]:
-    """Frames of every episode, one after another: every `skip`-th step, captioned."""
+def draw(
+    mj_model, played: Episodes, title: str, skip: int, width: int, height: int, max_steps: int | None = None
+) -> list[np.ndarray]:
+    """Frames of every episode, one after another: every `skip`-th step (of the first
+    `max_steps`, if given), captioned."""
     import mujoco
 
     model = mj_model.__copy__()
@@ -159,7 +162,7 @@ def draw(mj_model, played: Episodes, title: str, skip: int, width: int, height: 
     with mujoco.Renderer(model, height, width) as renderer:
         for number, (qpos, rewards) in enumerate(zip(played.qpos, played.rewards), start=1):
             returns = np.cumsum(rewards)
-            for t in range(0, len(qpos), skip):
+            for t in range(0, min(len(qpos), max_steps or len(qpos)), skip):
                 data.qpos[:] = qpos[t]
                 mujoco.mj_forward(model, data)
                 renderer.update_scene(data, camera=camera)
@@ -217,6 +220,7 @@ def render(
     fps: float = 30.0,
     width: int = 480,
     height: int = 360,
+    max_steps: int | None = None,
 ) -> dict:
     """Writes the video (or html) and returns what was drawn: frames, episode lengths and returns."""
     from pi_jax.config import POLICY_BRANCHES
@@ -249,7 +253,7 @@ def render(
     dt = float(env.brax_env.dt)
     skip = frame_skip(dt, fps)
     title = f"{config.env} seed {seed}"  # the caption's first line: "hopper seed 1: pi: lstm alone"
-    videos = [draw(env.brax_env.sys.mj_model, p, title, skip, width, height) for p in played]
+    videos = [draw(env.brax_env.sys.mj_model, p, title, skip, width, height, max_steps) for p in played]
     frames = side_by_side(videos) if len(videos) > 1 else videos[0]
     write_video(out, frames, 1.0 / (dt * skip))
     return {**result, "frames": len(frames), "fps": 1.0 / (dt * skip), "frame_shape": frames[0].shape}
@@ -276,11 +280,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--fps", type=float, default=30.0, help="about this many frames per second, real time (default 30)"
     )
+    parser.add_argument("--max-steps", type=int, help="draw at most this many steps of each episode (default: all)")
     parser.add_argument("--width", type=int, default=480, help="frame width in pixels (default 480)")
     parser.add_argument("--height", type=int, default=360, help="frame height in pixels (default 360)")
     args = parser.parse_args(argv)
     if args.episodes < 1:
         exit_with_error(parser, f"--episodes must be at least 1, got {args.episodes}")
+    if args.max_steps is not None and args.max_steps < 1:
+        exit_with_error(parser, f"--max-steps must be at least 1, got {args.max_steps}")
     if args.fps <= 0 or args.width < 16 or args.height < 16:
         exit_with_error(parser, "--fps must be positive and --width, --height at least 16 pixels")
     if args.branches and args.branch != "all":
@@ -298,6 +305,7 @@ def main(argv: list[str] | None = None) -> int:
             fps=args.fps,
             width=args.width,
             height=args.height,
+            max_steps=args.max_steps,
         )
     except UserError as error:
         exit_with_error(parser, error)

@@ -35,7 +35,7 @@ import numpy as np
 
 from pi_jax import aggregate
 from pi_jax.aggregate_report import write_aggregates
-from pi_jax.config import POLICIES, ConfigError, step_count
+from pi_jax.config import PAPER_TASKS, POLICIES, ConfigError, step_count
 from pi_jax.errors import UserError, exit_with_error
 from pi_jax.random_scores import RANDOM_SCORES
 from pi_jax.run_dir import load_run_config, read_metrics
@@ -352,6 +352,12 @@ def plot_learning_curves(
     return window
 
 
+def in_table_order(runs: Sequence[RunCurves]) -> list[RunCurves]:
+    """Runs by task (the paper's tasks in its order, then the others as given), then by policy."""
+    tasks = list(dict.fromkeys((*PAPER_TASKS, *(r.env for r in runs))))
+    return sorted(runs, key=lambda r: (tasks.index(r.env), _policy_order(r.policy)))
+
+
 def _policy_order(policy: str) -> int:
     """The paper's Table-1 policies first (pi, scn, mlp), then the others: legends and columns agree."""
     order = list(dict.fromkeys((*TABLE_POLICIES, *POLICIES)))
@@ -379,7 +385,7 @@ def write_report(
     aggregates and notes (`claims`: PI against SCN and MLP, task by task, beside the paper's
     with `paper`). `smooth`: the curves' smoothing window in env steps (None: `default_window`;
     0: raw); `band`: one of BANDS; `random_scores`: the CSV of untrained-policy returns."""
-    runs = [load_run(d) for d in run_dirs]
+    runs = in_table_order([load_run(d) for d in run_dirs])
     notes = [n for r in runs for n in r.notes] + version_notes(runs)
     for env in dict.fromkeys(r.env for r in runs):
         lengths = {int(r.env_steps[-1]) if len(r.env_steps) else 0 for r in runs if r.env == env}

@@ -61,3 +61,15 @@ def test_interval_covers_the_point_and_narrows_with_more_runs():
     assert low <= point <= high
     _, low_many, high_many = aggregate.interval(aggregate.iqm, many, reps=2000)
     assert high_many - low_many < high - low
+
+
+def test_iqm_curve_is_the_iqm_over_seeds_at_each_point_with_a_bootstrap_band():
+    curves = np.array([[1.0, 10.0], [2.0, 20.0], [3.0, 30.0], [100.0, 40.0]])  # 4 seeds x 2 points
+    point, low, high = aggregate.iqm_curve(curves, reps=500)
+    np.testing.assert_allclose(point, [2.5, 25.0])  # the middle two seeds at each point
+    assert (low <= point).all() and (point <= high).all() and (high > low).all()
+    same = np.tile([[1.0, 2.0, 3.0]], (5, 1))  # identical seeds: the band collapses on the line
+    assert all((x == [1.0, 2.0, 3.0]).all() for x in aggregate.iqm_curve(same, reps=100))
+    late = curves.copy()
+    late[0, 0] = np.nan  # a seed without a value yet: no point there
+    assert np.isnan(aggregate.iqm_curve(late, reps=100)[0][0])

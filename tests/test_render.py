@@ -43,6 +43,8 @@ def test_gif_and_mp4_have_one_frame_per_drawn_step_and_show_motion(tiny_run, tmp
 
     mp4 = render(run_dir, tmp_path / "a.mp4", episodes=1, fps=12.5, width=64, height=48)  # every 2nd step
     assert mp4["frames"] == math.ceil(mp4["episode_lengths"]["pi"][0] / 2) and mp4["fps"] == pytest.approx(12.5)
+    short = render(run_dir, tmp_path / "b.gif", fps=25, width=64, height=48, max_steps=5)
+    assert short["frames"] == 5 and len(iio.imread(tmp_path / "b.gif", index=None)) == 5
     video = iio.imread(tmp_path / "a.mp4", index=None, plugin="FFMPEG")
     assert video.shape[:3] == (mp4["frames"], 48 + CAPTION_HEIGHT, 64)
 

@@ -163,6 +163,8 @@ def test_report_smoothing_window_is_set_by_smooth(tiny_run, tmp_path, capsys):
     assert report_main([str(run), "--out", str(tmp_path / "b"), "--smooth", "1e2"]) == 0
     assert report_main([str(run), "--out", str(tmp_path / "c"), "--smooth", "0"]) == 0
     assert write_report([run], tmp_path / "d", smooth=0)["smoothing_window"] == 0
+    assert report_main([str(run), "--out", str(tmp_path / "e"), "--band", "iqm"]) == 0
+    assert (tmp_path / "e" / "learning_curves.png").stat().st_size > 10_000
     capsys.readouterr()
     assert "--smooth expects a whole number of env steps" in error_line(
         report_main, [str(run), "--smooth", "x"], capsys
