@@ -14,15 +14,22 @@ from pi_jax.errors import UserError, exit_with_error
 from pi_jax.run_dir import default_run_dir, load_run_config
 
 DEFAULT_PRESET = "paper"
+ALGORITHM_PRESETS = {"ppo": "paper", "acktr": "acktr"}
+"""The preset `--algo` starts from when no --config is given."""
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="train.py",
-        description="Train a policy with PPO on a brax/MJX task, all seeds in one XLA program.",
+        description="Train a policy with PPO or ACKTR on a brax/MJX task, all seeds in one XLA program.",
     )
     parser.add_argument("--env", help=f"task: {', '.join(config_lib.TASKS)} (default: from the config)")
     parser.add_argument("--policy", help=f"policy: {', '.join(config_lib.POLICIES)} (default: from the config)")
+    parser.add_argument(
+        "--algo",
+        help=f"learner: {', '.join(config_lib.ALGORITHMS)} (default: from the config; without --config, "
+        "--algo acktr starts from configs/acktr.yaml)",
+    )
     parser.add_argument("--seeds", type=int, help="train seeds 1..N together (default: from the config)")
     parser.add_argument(
         "--steps",
@@ -61,7 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
 def requested_values(args: argparse.Namespace) -> dict:
     """The config keys set on the command line by flags, then by --set."""
     values = {}
-    for flag, key in (("env", "env"), ("policy", "policy"), ("seeds", "seeds")):
+    for flag, key in (("env", "env"), ("policy", "policy"), ("algo", "algorithm"), ("seeds", "seeds")):
         if getattr(args, flag) is not None:
             values[key] = getattr(args, flag)
     if args.steps is not None:
@@ -74,7 +81,8 @@ def requested_values(args: argparse.Namespace) -> dict:
 
 def config_from_args(args: argparse.Namespace) -> config_lib.Config:
     """The preset, then the flags, then --set overrides; validated once."""
-    return config_lib.from_dict(requested_values(args), base=config_lib.load(args.config or DEFAULT_PRESET))
+    preset = args.config or ALGORITHM_PRESETS.get(args.algo, DEFAULT_PRESET)
+    return config_lib.from_dict(requested_values(args), base=config_lib.load(preset))
 
 
 RESUMABLE_CHANGES = ("total_steps",)

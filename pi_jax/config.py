@@ -33,6 +33,9 @@ TASKS = (
 PAPER_TASKS = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid", "reacher", "swimmer")
 """The seven tasks of the paper's Table 1, its main ones first: the row order of reports."""
 POLICIES = ("pi", "mlp", "scn", "linear", "nonlinear", "lstm")
+ALGORITHMS = ("ppo", "acktr")
+"""`ppo` (pi_jax.ppo: clipped surrogate, Adam, epochs of minibatches) or `acktr` (pi_jax.acktr:
+one K-FAC natural-gradient step per rollout, in a trust region)."""
 POLICY_BRANCHES: dict[str, tuple[str, ...]] = {
     "pi": ("linear", "nonlinear", "lstm"),
     "mlp": ("mlp",),
@@ -78,6 +81,8 @@ class Config:
     """Task name, one of `TASKS`."""
     policy: str = "pi"
     """Policy network, one of `POLICIES`."""
+    algorithm: str = "ppo"
+    """The learner, one of `ALGORITHMS`; acting, GAE and normalisation are the same for both."""
     seeds: int = 5
     """Number of seeds; seeds 1..seeds are trained together, vmapped."""
     backend: str = "mjx"
@@ -133,6 +138,19 @@ class Config:
     """Divide rewards by the running std of the discounted return (VecNormalize)."""
     reward_scale: float = 1.0
     """Constant factor on rewards, applied before normalisation."""
+
+    # --- ACKTR (algorithm: acktr; learning_rate, anneal_learning_rate, gamma, gae_lambda,
+    # value_coef, entropy_coef and normalize_advantages apply to it too)
+    kfac_momentum: float = 0.9
+    """Momentum of the natural-gradient step."""
+    kfac_kl_clip: float = 0.001
+    """Trust region: the step is scaled so that lr^2 g . F^-1 g stays under this."""
+    kfac_damping: float = 0.01
+    """Added to the Kronecker factors' eigenvalue products before inverting."""
+    kfac_stats_decay: float = 0.99
+    """Running average of the Kronecker factors: new = decay * old + (1 - decay) * batch."""
+    kfac_inverse_every: int = 1
+    """Refresh the factors' eigendecompositions every this many updates."""
 
     # --- networks
     lstm_hidden_size: int = 64
@@ -291,6 +309,7 @@ def validated(config: Config) -> Config:
     _check(c.env in TASKS, f"unknown env {c.env!r}; valid envs: {', '.join(TASKS)}")
     _check(c.policy in POLICIES, f"unknown policy {c.policy!r}; valid policies: {', '.join(POLICIES)}")
     _check(c.backend in BACKENDS, f"unknown backend {c.backend!r}; valid backends: {', '.join(BACKENDS)}")
+    _check(c.algorithm in ALGORITHMS, f"unknown algorithm {c.algorithm!r}; valid algorithms: {', '.join(ALGORITHMS)}")
     _check(
         c.rollout_batching in ROLLOUT_BATCHING,
         f"unknown rollout_batching {c.rollout_batching!r}; valid: {', '.join(ROLLOUT_BATCHING)}",
@@ -310,6 +329,7 @@ def validated(config: Config) -> Config:
         "lstm_layers",
         "lstm_head_size",
         "max_ls_iterations",
+        "kfac_inverse_every",
     ):
         _check(getattr(c, name) >= 1, f"{name} must be at least 1, got {getattr(c, name)}")
     _check(
@@ -325,6 +345,10 @@ def validated(config: Config) -> Config:
     _check(0 <= c.gae_lambda <= 1, f"gae_lambda must be in [0, 1], got {c.gae_lambda}")
     _check(c.clip_epsilon > 0, f"clip_epsilon must be positive, got {c.clip_epsilon}")
     _check(c.max_grad_norm > 0, f"max_grad_norm must be positive, got {c.max_grad_norm}")
+    _check(0 <= c.kfac_momentum < 1, f"kfac_momentum must be in [0, 1), got {c.kfac_momentum}")
+    _check(c.kfac_kl_clip > 0, f"kfac_kl_clip must be positive, got {c.kfac_kl_clip}")
+    _check(c.kfac_damping > 0, f"kfac_damping must be positive, got {c.kfac_damping}")
+    _check(0 <= c.kfac_stats_decay < 1, f"kfac_stats_decay must be in [0, 1), got {c.kfac_stats_decay}")
     _check(c.reward_scale > 0, f"reward_scale must be positive, got {c.reward_scale}")
     for name in ("entropy_coef", "value_coef"):
         _check(getattr(c, name) >= 0, f"{name} must be non-negative, got {getattr(c, name)}")

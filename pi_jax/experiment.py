@@ -23,6 +23,7 @@ from pi_jax.config import Config, as_run
 from pi_jax.devices import replicated, seed_devices, split_seeds
 from pi_jax.envs import Env
 from pi_jax.networks import param_count
+from pi_jax.acktr.trainer import ACKTRTrainer
 from pi_jax.ppo.trainer import PPOTrainer, TrainState
 from pi_jax.resources import peak_memory_mb
 from pi_jax.run_dir import RunWriter, exclusive
@@ -81,9 +82,13 @@ class Program:
         return jax.eval_shape(self.init, seed_keys(num_seeds))
 
 
+TRAINERS = {"ppo": PPOTrainer, "acktr": ACKTRTrainer}
+"""The learner of each `config.algorithm`; both act, normalise and chunk with PPOTrainer's code."""
+
+
 def build_program(config: Config) -> Program:
     env = Env.from_config(config)
-    trainer = PPOTrainer(config, env)
+    trainer = TRAINERS[config.algorithm](config, env)
     if trainer.policy.is_recurrent:
         lstm_kernel.build_in_background()  # g++ runs while the program traces
     init = jax.jit(jax.vmap(trainer.init), compiler_options=INIT_COMPILER_OPTIONS)

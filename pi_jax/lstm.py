@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 
 from pi_jax import lstm_kernel
+from pi_jax.acktr import kfac
 
 GATES = "ifgo"
 """Gate order of `nn.OptimizedLSTMCell`'s concatenated kernels."""
@@ -161,3 +162,47 @@ def scanned_cell_lstm(cell_params: dict, carry, xs: jax.Array, starts: jax.Array
         return cell.apply({"params": cell_params}, carry, x)
 
     return jax.lax.scan(step, carry, (xs, starts))
+
+
+INPUT_TAP, RECURRENT_TAP = "lstm_input", "lstm_recurrent"
+"""The names under which a layer reports its two products to K-FAC (`tapped_lstm`)."""
+
+
+def tapped_lstm(cell_params: dict, carry, xs: jax.Array, starts: jax.Array, layer: tuple[str, ...]):
+    """The layer as K-FAC's curvature pass runs it (autodiff through a plain scan); shapes as in
+    `lstm_sequence`. Both products feed the same gate pre-activations z_t = x_t W_x + h_{t-1} W_h
+    + b, so both blocks take their output gradient from the input projection's tap, computed for
+    all T x B steps at once; the recurrent product reports the h_{t-1} each step saw (zero at
+    episode starts). Treating the steps as independent samples of one dense layer is Martens et
+    al.'s (2018) simplest K-FAC for recurrent networks."""
+    weights = cell_weights(cell_params)
+    z_input = kfac.tap((*layer, INPUT_TAP), xs, xs @ weights.input_kernel + weights.bias)
+    carry, hs, residuals = _xla_recurrent_forward(z_input, weights.hidden_kernel, carry, starts)
+    kfac.tap((*layer, RECURRENT_TAP), residuals[1])
+    return carry, hs
+
+
+def kfac_blocks(layers) -> list[kfac.KroneckerBlock]:
+    """The two Kronecker blocks of every LSTM layer among the recorded `layers`: [x, 1] (x) g for
+    W_x (the `i*` kernels, joined in gate order) with the bias (the `h*` biases), and h_{t-1} (x) g
+    for W_h (the `h*` kernels), g the gate pre-activation gradient."""
+    blocks = []
+    for layer in layers:
+        if layer[-1] != INPUT_TAP:
+            continue
+        cell = layer[:-1]
+        blocks.append(
+            kfac.KroneckerBlock(
+                layer,
+                kernels=tuple((*cell, f"i{g}", "kernel") for g in GATES),
+                biases=tuple((*cell, f"h{g}", "bias") for g in GATES),
+            )
+        )
+        blocks.append(
+            kfac.KroneckerBlock(
+                (*cell, RECURRENT_TAP),
+                kernels=tuple((*cell, f"h{g}", "kernel") for g in GATES),
+                output_grads_of=layer,
+            )
+        )
+    return blocks

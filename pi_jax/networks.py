@@ -30,8 +30,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from pi_jax.acktr import kfac
 from pi_jax.config import POLICY_BRANCHES, Config
-from pi_jax.lstm import fused_lstm, scanned_cell_lstm
+from pi_jax.lstm import fused_lstm, scanned_cell_lstm, tapped_lstm
 
 Carry = Any
 
@@ -79,7 +80,11 @@ class LSTMStack(nn.Module):
             cell = nn.OptimizedLSTMCell(self.hidden_size, name=f"layer_{layer}")
             if self.is_initializing():
                 cell(carry[layer], xs[0])  # creates the cell's parameters
-            layer_carry, xs = run_layer(cell.variables["params"], carry[layer], xs, starts)
+            if kfac.recording_active():  # ACKTR's curvature pass: the layer reports its products
+                cell_path = (*self.path, f"layer_{layer}")
+                layer_carry, xs = tapped_lstm(cell.variables["params"], carry[layer], xs, starts, cell_path)
+            else:
+                layer_carry, xs = run_layer(cell.variables["params"], carry[layer], xs, starts)
             new_carry.append(layer_carry)
         return tuple(new_carry), xs
 

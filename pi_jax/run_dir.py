@@ -119,7 +119,8 @@ def holder(run_dir: str | pathlib.Path) -> int | None:
 
 
 def default_run_dir(config: Config, timestamp: str) -> pathlib.Path:
-    return pathlib.Path("runs") / f"{config.env}-{config.policy}-{timestamp}"
+    algorithm = "" if config.algorithm == "ppo" else f"-{config.algorithm}"
+    return pathlib.Path("runs") / f"{config.env}-{config.policy}{algorithm}-{timestamp}"
 
 
 class RunWriter:

@@ -109,7 +109,7 @@ def test_momentum_accumulates_and_the_factors_average(linear_policy):
     np.testing.assert_allclose(state.factors[0].output_grads, 0.75 * exact.output_grads, rtol=1e-6)
     # the second update is 0.9 x the first plus this step, preconditioned with the averaged factors
     running = kfac.Factors(exact.inputs, 0.75 * exact.output_grads)
-    this_step = kfac.natural_gradient(plan, {0: kfac._eigen(running)}, grads, 1e-3)
+    this_step = kfac.natural_gradient(plan, (kfac._eigen(running),), grads, 1e-3)
     expected = jax.tree.map(lambda f, s: 0.9 * f - s, first, this_step)
     jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-5), second, expected)
 

@@ -243,10 +243,10 @@ class Eigen(NamedTuple):
 class KFACState(NamedTuple):
     count: jax.Array
     """int32 updates done."""
-    factors: dict
-    """{block index: Factors}, running averages."""
-    eigen: dict
-    """{block index: Eigen} of the factors at the last refresh."""
+    factors: tuple
+    """Factors per block (in the plan's order), running averages."""
+    eigen: tuple
+    """Eigen per block, of the factors at the last refresh."""
     momentum: Any
     """Like the parameters: the velocity."""
     trust_scale: jax.Array
@@ -292,7 +292,7 @@ def _unblock(tree: dict, block: KroneckerBlock, matrix: jax.Array) -> dict:
     return tree
 
 
-def natural_gradient(plan: Blocks, eigen: Mapping[int, Eigen], grads: dict, damping: float) -> dict:
+def natural_gradient(plan: Blocks, eigen: Sequence[Eigen], grads: dict, damping: float) -> dict:
     """Every block's part of `grads` preconditioned; the plain leaves as they are."""
     out = grads
     for index, block in enumerate(plan.kronecker):
@@ -326,15 +326,12 @@ def kfac(
     schedule = learning_rate if callable(learning_rate) else (lambda count: learning_rate)
 
     def init(params) -> KFACState:
-        factors = {}
-        for index, block in enumerate(plan.kronecker):
-            rows = _block_matrix(params, block).shape[0]
-            out = _block_matrix(params, block).shape[1]
-            factors[index] = Factors(jnp.eye(rows), jnp.eye(out))
+        shapes = [_block_matrix(params, block).shape for block in plan.kronecker]
+        factors = tuple(Factors(jnp.eye(rows), jnp.eye(out)) for rows, out in shapes)
         return KFACState(
             count=jnp.zeros((), jnp.int32),
             factors=factors,
-            eigen={i: _eigen(f) for i, f in factors.items()},
+            eigen=tuple(_eigen(f) for f in factors),
             momentum=jax.tree.map(jnp.zeros_like, params),
             trust_scale=jnp.ones(()),
         )
@@ -342,13 +339,13 @@ def kfac(
     def update(grads, state: KFACState, params=None, *, factors: Mapping[Path, Factors], **_):
         del params
         decay = jnp.where(state.count == 0, 0.0, stats_decay)
-        running = {
-            i: jax.tree.map(lambda old, new: decay * old + (1.0 - decay) * new, state.factors[i], factors[block.layer])
-            for i, block in enumerate(plan.kronecker)
-        }
+        running = tuple(
+            jax.tree.map(lambda old, new: decay * old + (1.0 - decay) * new, old_factors, factors[block.layer])
+            for old_factors, block in zip(state.factors, plan.kronecker)
+        )
         eigen = jax.lax.cond(
             state.count % inverse_every == 0,
-            lambda: {i: _eigen(f) for i, f in running.items()},
+            lambda: tuple(_eigen(f) for f in running),
             lambda: state.eigen,
         )
         step = natural_gradient(plan, eigen, grads, damping)

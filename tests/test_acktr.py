@@ -1,0 +1,148 @@
+"""ACKTR: the block each parameter of each policy gets, statistics that reproduce the gradient,
+learning, and the same program properties as PPO (seeds, resume)."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pi_jax import config as config_lib
+from pi_jax.acktr import curvature, kfac
+from pi_jax.config import POLICIES
+from pi_jax.envs import Env
+from pi_jax.lstm import GATES
+from pi_jax.ppo.losses import SequenceBatch
+
+
+@pytest.fixture(scope="module")
+def env():
+    return Env("inverted_pendulum")
+
+
+def acktr_config(policy, **changes):
+    return config_lib.load("tiny").replace(algorithm="acktr", policy=policy, **changes)
+
+
+def trainer_of(config, env):
+    from pi_jax.acktr.trainer import ACKTRTrainer
+
+    return ACKTRTrainer(config, env)
+
+
+@pytest.mark.parametrize("policy", POLICIES)
+def test_every_parameter_gets_the_block_intended(policy, env):
+    trainer = trainer_of(acktr_config(policy, lstm_layers=2 if policy == "lstm" else 1), env)
+    kinds = trainer.plan.of()
+    leaves = {tuple(k.key for k in path) for path, _ in jax.tree_util.tree_leaves_with_path(trainer.abstract_params())}
+    assert set(kinds) == leaves  # every leaf has a block...
+    assert trainer.plan.plain == ()  # ...and none is left to the plain gradient
+    assert kinds[("log_std",)] == "diagonal" and trainer.plan.exact_diagonals[("log_std",)] == 2.0
+    assert all(kind == "kronecker" for leaf, kind in kinds.items() if leaf != ("log_std",))
+    by_layer = {block.layer: block for block in trainer.plan.kronecker}
+    cells = sorted({layer[:-1] for layer in by_layer if layer[-1] == "lstm_input"})
+    assert len(cells) == {"pi": 1, "lstm": 2}.get(policy, 0)
+    for cell in cells:  # W_x with the bias; W_h on its own, sharing W_x's output gradient
+        inputs, recurrent = by_layer[(*cell, "lstm_input")], by_layer[(*cell, "lstm_recurrent")]
+        assert inputs.kernels == tuple((*cell, f"i{g}", "kernel") for g in GATES)
+        assert inputs.biases == tuple((*cell, f"h{g}", "bias") for g in GATES)
+        assert recurrent.kernels == tuple((*cell, f"h{g}", "kernel") for g in GATES) and not recurrent.biases
+        assert recurrent.output_grads_of == inputs.layer
+    dense = [b for b in trainer.plan.kronecker if b.layer[-1] not in ("lstm_input", "lstm_recurrent")]
+    assert all(b.kernels == ((*b.layer, "kernel"),) for b in dense)
+
+
+def random_batch(trainer, config, key):
+    t, n, obs = config.rollout_length, config.num_envs, trainer.env.observation_size
+    k1, k2, k3 = jax.random.split(key, 3)
+    zeros = jnp.zeros((t, n))
+    return SequenceBatch(
+        carry=trainer.policy.initial_carry((n,)),
+        obs=jax.random.normal(k1, (t, n, obs)),
+        starts=jax.random.bernoulli(k2, 0.2, (t, n)),
+        actions=jax.random.normal(k3, (t, n, trainer.env.action_size)),
+        log_probs=zeros,
+        values=zeros,
+        advantages=zeros,
+        returns=zeros,
+    )
+
+
+@pytest.mark.parametrize("policy", ["pi", "scn"])
+def test_the_recorded_statistics_reproduce_every_blocks_gradient(policy, env):
+    """For a dense product s = a W, dL/dW = sum over samples of a^T dL/ds: the recorded inputs and
+    output gradients must give back the Fisher loss's own weight gradient, block by block, the
+    LSTM's recurrent kernel (inputs h_{t-1}, over steps and episode resets) included."""
+    config = acktr_config(policy)
+    trainer = trainer_of(config, env)
+    params = trainer.init_params(jax.random.PRNGKey(1))
+    batch = random_batch(trainer, config, jax.random.PRNGKey(2))
+    loss = curvature.fisher_loss(trainer.policy, trainer.value, params, batch, jax.random.PRNGKey(3))
+    zeros = curvature.zero_perturbations(trainer.plan, trainer.policy, trainer.value, params, batch)
+    output_grads, inputs = jax.grad(loss, has_aux=True)(zeros)
+    weight_grads = jax.grad(
+        lambda p: curvature.fisher_loss(trainer.policy, trainer.value, p, batch, jax.random.PRNGKey(3))(zeros)[0]
+    )(params)
+    for block in trainer.plan.kronecker:
+        a = inputs[block.layer].reshape(-1, inputs[block.layer].shape[-1])
+        if block.biases:
+            a = jnp.concatenate([a, jnp.ones((a.shape[0], 1))], axis=1)
+        g = output_grads[block.grads_layer].reshape(a.shape[0], -1)
+        np.testing.assert_allclose(
+            a.T @ g, kfac._block_matrix(weight_grads, block), rtol=2e-3, atol=2e-6, err_msg=str(block.layer)
+        )
+
+
+@pytest.fixture(scope="module")
+def acktr_tiny_run(tmp_path_factory):
+    """The tiny config trained with ACKTR: 2 seeds, in one go."""
+    from pi_jax.experiment import train
+
+    config = acktr_config("pi")
+    run_dir = tmp_path_factory.mktemp("acktr") / "run"
+    state, summary = train(config, run_dir, progress=False)
+    return config, run_dir, state, summary
+
+
+@pytest.mark.slow
+def test_a_seed_trained_with_others_equals_the_seed_trained_alone(acktr_tiny_run):
+    from pi_jax.experiment import build_program, seed_keys
+
+    config, _, together, summary = acktr_tiny_run
+    assert summary["status"] == "completed"
+    program = build_program(config.replace(seeds=1))
+    state = program.init(seed_keys(2)[1:])
+    for _ in range(config.num_updates // config.updates_per_chunk):
+        state, _ = program.chunk(state, jnp.int32(config.updates_per_chunk))
+    for a, b in zip(jax.tree.leaves(state.params), jax.tree.leaves(together.params)):
+        np.testing.assert_allclose(a[0], b[1], rtol=1e-4, atol=1e-5)
+    for a, b in zip(jax.tree.leaves(state.opt_state.factors), jax.tree.leaves(together.opt_state.factors)):
+        np.testing.assert_allclose(a[0], b[1], rtol=1e-4, atol=1e-5)  # the K-FAC statistics too
+
+
+@pytest.mark.slow
+def test_interrupt_and_resume_equals_one_go_bitwise(acktr_tiny_run, tmp_path):
+    from conftest import assert_same_bits
+
+    from pi_jax.experiment import train
+
+    config, one_go_dir, one_go, _ = acktr_tiny_run
+    _, stopped = train(config, tmp_path / "run", progress=False, stop_after_updates=2)
+    assert stopped["status"] == "interrupted"
+    resumed, summary = train(config, tmp_path / "run", resume=True, progress=False)
+    assert summary["status"] == "completed"
+    assert_same_bits(resumed, one_go)  # parameters, K-FAC factors, eigenbases and momentum
+    rows = lambda path: [line.rsplit(",", 1)[0] for line in path.read_text().splitlines()]  # noqa: E731
+    assert rows(tmp_path / "run" / "metrics.csv") == rows(one_go_dir / "metrics.csv")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("policy", ["pi", "mlp"])
+def test_acktr_learns_inverted_pendulum(policy, tmp_path):
+    """An untrained policy keeps the pole up for about 5 steps; ACKTR must do far better."""
+    from pi_jax.experiment import train
+
+    config = config_lib.load("acktr").replace(
+        env="inverted_pendulum", policy=policy, seeds=1, total_steps=100_000, num_envs=16, updates_per_chunk=10
+    )
+    _, summary = train(config, tmp_path / "run", progress=False, tensorboard=False)
+    assert summary["per_seed"]["1"]["final_reward"] > 200, summary
