@@ -19,11 +19,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from pi_jax import checkpoints, lstm_kernel, versions
+from pi_jax.acktr.trainer import ACKTRTrainer
 from pi_jax.config import Config, as_run
 from pi_jax.devices import replicated, seed_devices, split_seeds
 from pi_jax.envs import Env
 from pi_jax.networks import param_count
-from pi_jax.acktr.trainer import ACKTRTrainer
 from pi_jax.ppo.trainer import PPOTrainer, TrainState
 from pi_jax.resources import peak_memory_mb
 from pi_jax.run_dir import RunWriter, exclusive
