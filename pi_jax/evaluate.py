@@ -39,7 +39,7 @@ def play_episodes(env, module, config, tree, weights, key, episodes: int, determ
     import jax.numpy as jnp
 
     from pi_jax.acting import normalize_observations, policy_mean, step_envs, weighted_mean
-    from pi_jax.ppo.losses import gaussian
+    from pi_jax.onpolicy.gaussian import gaussian
 
     reset_key, act_key = jax.random.split(key)
     state = jax.vmap(env.reset)(jax.random.split(reset_key, episodes))

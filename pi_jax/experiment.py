@@ -24,7 +24,8 @@ from pi_jax.config import Config, as_run
 from pi_jax.devices import replicated, seed_devices, split_seeds
 from pi_jax.envs import Env
 from pi_jax.networks import param_count
-from pi_jax.ppo.trainer import PPOTrainer, TrainState
+from pi_jax.onpolicy.trainer import OnPolicyTrainer, TrainState
+from pi_jax.ppo.trainer import PPOTrainer
 from pi_jax.resources import peak_memory_mb
 from pi_jax.run_dir import RunWriter, exclusive
 from pi_jax.run_metrics import LearningCurves, all_finite, final_rewards, table_metrics
@@ -51,7 +52,7 @@ round the initial parameters differently. Timings: docs/performance.md.
 class Program:
     """The pieces of one config: `init(keys [S, 2])` and `chunk(state, num_updates)`, jitted."""
 
-    trainer: PPOTrainer
+    trainer: OnPolicyTrainer
     init: Any
     chunk: Any
     devices: list
@@ -213,9 +214,9 @@ def open_run(
         curves = LearningCurves(config.seeds)
     writer = RunWriter(run_dir, config, tensorboard=tensorboard, resume_after_update=done_updates if resume else None)
     log(
-        f"pi_jax: {config.env} ({config.backend}) / {config.policy}, {config.seeds} seed(s), "
-        f"{config.num_updates} updates of {config.num_envs} envs x {config.rollout_length} steps "
-        f"per seed, on {len(program.devices)} {program.devices[0].platform.upper()} device(s) -> {run_dir}"
+        f"pi_jax: {config.env} ({config.backend}) / {config.policy} / {config.algorithm.upper()}, "
+        f"{config.seeds} seed(s), {config.num_updates} updates of {config.num_envs} envs x "
+        f"{config.rollout_length} steps per seed, on {len(program.devices)} {program.devices[0].platform.upper()} device(s) -> {run_dir}"
         + (f" (resuming after update {done_updates})" if resume else "")
     )
     last_saved = done_updates if resume else None
@@ -296,6 +297,7 @@ def summarise(run: Run, start: float, compile_seconds: float, lstm_loops: str | 
         "status": run.status,
         "env": config.env,
         "policy": config.policy,
+        "algorithm": config.algorithm,
         "backend": config.backend,
         **({"lstm_loops": lstm_loops} if lstm_loops else {}),
         "seeds": list(range(1, config.seeds + 1)),

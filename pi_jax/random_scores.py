@@ -38,11 +38,11 @@ def untrained_returns(task: str, episodes: int, seeds: int, policy: str = "mlp")
     from pi_jax.envs import Env
     from pi_jax.evaluate import build_evaluator
     from pi_jax.experiment import seed_keys
+    from pi_jax.onpolicy.trainer import OnPolicyTrainer
     from pi_jax.policy import branch_weights
-    from pi_jax.ppo.trainer import PPOTrainer
 
     config = config_lib.as_run(config_lib.load("paper").replace(env=task, policy=policy, seeds=seeds))
-    trainer = PPOTrainer(config, Env.from_config(config))
+    trainer = OnPolicyTrainer(config, Env.from_config(config))  # init_params only: no learner needed
     obs_stats = running_statistics.init_state(specs.Array((trainer.env.observation_size,), jnp.float32))
     params = jax.vmap(trainer.init_params)(seed_keys(seeds))
     params = {"policy": params["policy"], "log_std": params["log_std"]}

@@ -13,7 +13,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from pi_jax.ppo.trainer import RECENT_EPISODES, TrainState
+from pi_jax.onpolicy.trainer import RECENT_EPISODES, TrainState
 from pi_jax.run_dir import read_metrics
 
 

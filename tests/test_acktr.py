@@ -11,7 +11,7 @@ from pi_jax.acktr import curvature, kfac
 from pi_jax.config import POLICIES
 from pi_jax.envs import Env
 from pi_jax.lstm import GATES
-from pi_jax.ppo.losses import SequenceBatch
+from pi_jax.onpolicy.rollout import SequenceBatch
 
 
 @pytest.fixture(scope="module")

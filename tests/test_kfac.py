@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pi_jax.acktr import kfac
-from pi_jax.ppo.losses import gaussian
+from pi_jax.onpolicy.gaussian import gaussian
 
 OBS, ACTIONS, SAMPLES = 3, 2, 40_000
 LOG_STD = jnp.array([-0.5, 0.3])

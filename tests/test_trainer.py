@@ -10,8 +10,8 @@ from conftest import assert_same_bits
 
 from pi_jax.envs import Env
 from pi_jax.experiment import build_program, seed_keys, train
-from pi_jax.ppo.losses import gaussian
-from pi_jax.ppo.rollout import collect_rollout
+from pi_jax.onpolicy.gaussian import gaussian
+from pi_jax.onpolicy.rollout import collect_rollout
 from pi_jax.ppo.trainer import PPOTrainer
 
 pytestmark = pytest.mark.slow  # compiles training programs

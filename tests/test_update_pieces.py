@@ -10,8 +10,9 @@ from brax.training.acme import running_statistics, specs
 
 from pi_jax import config as config_lib
 from pi_jax.envs import Env
-from pi_jax.ppo.rollout import Trajectory
-from pi_jax.ppo.trainer import RECENT_EPISODES, PPOTrainer
+from pi_jax.onpolicy.rollout import Trajectory
+from pi_jax.onpolicy.trainer import RECENT_EPISODES
+from pi_jax.ppo.trainer import PPOTrainer
 from pi_jax.run_dir import CSV_HEADER, keep_metrics_until
 from pi_jax.run_metrics import LearningCurves
 

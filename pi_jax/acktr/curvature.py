@@ -20,7 +20,8 @@ import jax.numpy as jnp
 
 from pi_jax import lstm
 from pi_jax.acktr import kfac
-from pi_jax.ppo.losses import SequenceBatch, gaussian
+from pi_jax.onpolicy.gaussian import gaussian
+from pi_jax.onpolicy.rollout import SequenceBatch
 
 POLICY, VALUE = ("policy", "params"), ("value", "params")
 """Where the two networks' flax parameters sit in the trainer's parameter tree."""

@@ -1,8 +1,8 @@
 """ACKTR (Wu et al. 2017): the actor-critic loss stepped along K-FAC's natural gradient, one step
 per rollout, inside the same compiled, seed-vmapped program as PPO.
 
-`ACKTRTrainer` is `PPOTrainer` with another `learn`: acting, GAE, reward and observation
-normalisation, episode records and the chunked program are the same code. One update:
+`ACKTRTrainer` is the shared on-policy program (`pi_jax.onpolicy.trainer`: acting, GAE, reward
+and observation normalisation, episode records, chunks of updates) with ACKTR's `learn`:
 
     collect(state)             -> data [T, N]          (as PPO)
     grads   = d acktr_loss     over the whole rollout
@@ -25,8 +25,9 @@ import optax
 from pi_jax.acktr import curvature, kfac
 from pi_jax.config import Config
 from pi_jax.envs import Env
-from pi_jax.ppo.losses import SequenceBatch, gaussian
-from pi_jax.ppo.trainer import PPOTrainer, TrainState
+from pi_jax.onpolicy.gaussian import gaussian
+from pi_jax.onpolicy.rollout import SequenceBatch
+from pi_jax.onpolicy.trainer import OnPolicyTrainer, TrainState
 
 
 def acktr_loss(params: dict, batch: SequenceBatch, policy_apply, value_apply, config: Config):
@@ -53,8 +54,8 @@ def policy_kl(params: dict, batch: SequenceBatch, policy_apply) -> jax.Array:
     return ((jnp.exp(log_ratio) - 1.0) - log_ratio).mean()
 
 
-class ACKTRTrainer(PPOTrainer):
-    """ACKTR for one seed; pure methods, hyperparameters from `config` (shared parts: PPOTrainer)."""
+class ACKTRTrainer(OnPolicyTrainer):
+    """ACKTR for one seed; pure methods, hyperparameters from `config`."""
 
     def __init__(self, config: Config, env: Env):
         super().__init__(config, env)

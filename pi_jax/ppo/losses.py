@@ -1,62 +1,13 @@
-"""The PPO loss for a minibatch of whole environment sequences, and the Gaussian it uses."""
+"""The PPO loss for a minibatch of whole environment sequences."""
 
 from __future__ import annotations
-
-from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from pi_jax.config import Config
-
-
-class SequenceBatch(NamedTuple):
-    """The learner's data for whole sequences of `b` environments: time-major [T, b, ...]
-    except `carry`. `collect` returns the whole rollout as one (b = N); each minibatch is
-    a SequenceBatch of N / num_minibatches of its environments."""
-
-    carry: Any
-    """Policy carry at the first step of the rollout, [b, ...]."""
-    obs: jax.Array
-    """[T, b, obs_size], normalised as the policy saw them."""
-    starts: jax.Array
-    """[T, b] bool, True at the first observation of an episode."""
-    actions: jax.Array
-    """[T, b, action_size], the Gaussian samples (before clipping to [-1, 1])."""
-    log_probs: jax.Array
-    values: jax.Array
-    advantages: jax.Array
-    returns: jax.Array
-    """[T, b] each."""
-
-
-class DiagonalGaussian(NamedTuple):
-    """Gaussian over actions with independent components; `mean` [..., A], `log_std` [A].
-
-    Chosen over brax's tanh-squashed normal to match the paper's Baselines PPO:
-    samples are clipped to [-1, 1] by the environment step, and the log-prob is
-    of the unclipped sample.
-    """
-
-    mean: jax.Array
-    log_std: jax.Array
-
-    def sample(self, key: jax.Array) -> jax.Array:
-        return self.mean + jnp.exp(self.log_std) * jax.random.normal(key, self.mean.shape)
-
-    def log_prob(self, x: jax.Array) -> jax.Array:
-        """Per-component log-density [..., A]; sum over the last axis for the action's."""
-        z = (x - self.mean) * jnp.exp(-self.log_std)
-        return -0.5 * jnp.square(z) - self.log_std - 0.5 * jnp.log(2.0 * jnp.pi)
-
-    def entropy(self) -> jax.Array:
-        """Per-component entropy [..., A]."""
-        return jnp.broadcast_to(self.log_std + 0.5 * jnp.log(2.0 * jnp.pi * jnp.e), self.mean.shape)
-
-
-def gaussian(mean: jax.Array, log_std: jax.Array) -> DiagonalGaussian:
-    """The policy's action distribution for `mean` [..., A] and a state-independent `log_std` [A]."""
-    return DiagonalGaussian(mean, log_std)
+from pi_jax.onpolicy.gaussian import gaussian
+from pi_jax.onpolicy.rollout import SequenceBatch
 
 
 def ppo_loss(

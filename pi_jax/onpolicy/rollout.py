@@ -1,4 +1,5 @@
-"""Acting in the environments: one rollout of T steps for the N environments of a seed."""
+"""Acting in the environments: one rollout of T steps for the N environments of a seed, and the
+learner's data made from it (`SequenceBatch`)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from flax import struct
 
 from pi_jax.acting import policy_mean, step_envs
 from pi_jax.envs import Env, EnvState
-from pi_jax.ppo.losses import gaussian
+from pi_jax.onpolicy.gaussian import gaussian
 
 
 @struct.dataclass
@@ -98,3 +99,23 @@ def collect_rollout(
         return ActorState(env_state, carry, done, counters), record
 
     return jax.lax.scan(step, actor, jax.random.split(key, length))
+
+
+class SequenceBatch(NamedTuple):
+    """The learner's data for whole sequences of `b` environments: time-major [T, b, ...]
+    except `carry`. `collect` returns the whole rollout as one (b = N); each minibatch is
+    a SequenceBatch of N / num_minibatches of its environments."""
+
+    carry: Any
+    """Policy carry at the first step of the rollout, [b, ...]."""
+    obs: jax.Array
+    """[T, b, obs_size], normalised as the policy saw them."""
+    starts: jax.Array
+    """[T, b] bool, True at the first observation of an episode."""
+    actions: jax.Array
+    """[T, b, action_size], the Gaussian samples (before clipping to [-1, 1])."""
+    log_probs: jax.Array
+    values: jax.Array
+    advantages: jax.Array
+    returns: jax.Array
+    """[T, b] each."""
