@@ -216,7 +216,8 @@ def open_run(
     log(
         f"pi_jax: {config.env} ({config.backend}) / {config.policy} / {config.algorithm.upper()}, "
         f"{config.seeds} seed(s), {config.num_updates} updates of {config.num_envs} envs x "
-        f"{config.rollout_length} steps per seed, on {len(program.devices)} {program.devices[0].platform.upper()} device(s) -> {run_dir}"
+        f"{config.rollout_length} steps per seed, on {len(program.devices)} "
+        f"{program.devices[0].platform.upper()} device(s) -> {run_dir}"
         + (f" (resuming after update {done_updates})" if resume else "")
     )
     last_saved = done_updates if resume else None
