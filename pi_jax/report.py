@@ -71,6 +71,7 @@ class RunCurves:
     run_dir: pathlib.Path
     env: str
     policy: str
+    """The policy, and its learner where that is not PPO: "pi", "pi/acktr" (`policy_label`)."""
     seeds: list[int]
     env_steps: np.ndarray
     returns: np.ndarray
@@ -132,7 +133,7 @@ def load_run(run_dir: str | pathlib.Path) -> RunCurves:
     return RunCurves(
         run_dir,
         config.env,
-        config.policy,
+        policy_label(config.policy, config.algorithm),
         seeds,
         np.array(steps, dtype=float),
         np.stack([carry_forward(r) for r in raw]) if len(seeds) else raw,
@@ -193,7 +194,7 @@ def seed_stats(runs: Sequence[RunCurves]) -> dict[tuple[str, str, str], tuple[fl
 
 def table_rows(runs: Sequence[RunCurves], paper: bool = False) -> Table:
     """Mean +- std over seeds of each run's average and final reward, one row per task."""
-    policies = list(dict.fromkeys(p for p in (*TABLE_POLICIES, *POLICIES) if any(r.policy == p for r in runs)))
+    policies = sorted(dict.fromkeys(r.policy for r in runs), key=_policy_order)
     stats = seed_stats(runs)
     published = paper_table() if paper else {}
     header, columns = ["task"], []
@@ -214,7 +215,11 @@ def table_rows(runs: Sequence[RunCurves], paper: bool = False) -> Table:
                 continue
             mean, std, n, seeds = stats.get((env, metric, policy), (math.nan, math.nan, 0, 0))
             row.append("" if n == 0 else f"{mean:.1f} ± {std:.1f}" + ("" if n == seeds else f" ({n} seeds)"))
-            if policy == "pi" and n and beats_all(stats, env, metric, [p for p in policies if p != "pi"]):
+            if (
+                policy == "pi"
+                and n
+                and beats_all(stats, env, metric, [p for p in policies if p != "pi" and "/" not in p])
+            ):
                 bold.add((i, len(row) - 1))
         rows.append(row)
     notes = claim_notes(stats, published, [r.env for r in runs]) if "pi" in policies else []
@@ -320,7 +325,9 @@ def plot_learning_curves(
     fig, axes = plt.subplots(1, len(envs), figsize=(5.5 * len(envs), 4), squeeze=False)
     for ax, env in zip(axes[0], envs):
         for run in sorted((r for r in runs if r.env == env), key=lambda r: _policy_order(r.policy)):
-            colour = POLICY_COLOURS.get(run.policy)
+            policy, _, algorithm = run.policy.partition("/")
+            colour = POLICY_COLOURS.get(policy)
+            style = "--" if algorithm else "-"
             label = f"{run.policy} ({len(run.seeds)} seed{'s' if len(run.seeds) != 1 else ''})"
             if window > 0:
                 raw_mean, _ = _mean_and_std(run.returns)
@@ -335,7 +342,7 @@ def plot_learning_curves(
             else:
                 line, std = _mean_and_std(curves)
                 low, high = line - std, line + std
-            ax.plot(run.env_steps, line, color=colour, label=label, linewidth=1.8)
+            ax.plot(run.env_steps, line, color=colour, label=label, linewidth=1.8, linestyle=style)
             ax.fill_between(run.env_steps, low, high, color=colour, alpha=0.2, linewidth=0)
         ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(_steps_label))
         ax.set_title(env)
@@ -358,10 +365,17 @@ def in_table_order(runs: Sequence[RunCurves]) -> list[RunCurves]:
     return sorted(runs, key=lambda r: (tasks.index(r.env), _policy_order(r.policy)))
 
 
-def _policy_order(policy: str) -> int:
-    """The paper's Table-1 policies first (pi, scn, mlp), then the others: legends and columns agree."""
+def policy_label(policy: str, algorithm: str) -> str:
+    """How reports name a run's policy: "pi" for PPO (the paper's main algorithm), "pi/acktr" else."""
+    return policy if algorithm == "ppo" else f"{policy}/{algorithm}"
+
+
+def _policy_order(label: str) -> tuple[int, int, str]:
+    """The paper's Table-1 policies first (pi, scn, mlp), then the others, each with PPO before
+    other learners: legends and columns agree."""
+    policy, _, algorithm = label.partition("/")
     order = list(dict.fromkeys((*TABLE_POLICIES, *POLICIES)))
-    return order.index(policy) if policy in order else len(order)
+    return (order.index(policy) if policy in order else len(order), bool(algorithm), algorithm)
 
 
 def _steps_label(x: float, _position=None) -> str:

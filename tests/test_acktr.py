@@ -146,3 +146,15 @@ def test_acktr_learns_inverted_pendulum(policy, tmp_path):
     )
     _, summary = train(config, tmp_path / "run", progress=False, tensorboard=False)
     assert summary["per_seed"]["1"]["final_reward"] > 200, summary
+
+
+@pytest.mark.slow
+def test_report_shows_acktr_beside_ppo(acktr_tiny_run, tiny_run, tmp_path):
+    from pi_jax.report import write_report
+
+    _, acktr_dir, _, acktr_summary = acktr_tiny_run
+    assert acktr_summary["algorithm"] == "acktr" and tiny_run[2]["algorithm"] == "ppo"
+    result = write_report([acktr_dir, tiny_run[0]], tmp_path)
+    assert result["header"] == ["task", "average: pi", "average: pi/acktr", "final: pi", "final: pi/acktr"]
+    mean = np.mean([s["average_reward"] for s in acktr_summary["per_seed"].values()])
+    assert result["rows"][0][2].startswith(f"{mean:.1f} ± ")
