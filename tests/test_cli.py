@@ -27,6 +27,8 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
         (["--set", "num_envs=24"], "num_envs (24) must be divisible by num_minibatches (32)"),
         (["--set", "learning_rat=1"], "unknown config key 'learning_rat'"),
         (["--config", "/no/such/file.yaml"], "cannot read config file '/no/such/file.yaml'"),
+        (["--algo", "trpo"], "unknown algorithm 'trpo'; valid algorithms: ppo, acktr"),
+        (["--algo", "acktr", "--set", "kfac_kl_clip=0"], "kfac_kl_clip must be positive"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, message, capsys):
@@ -111,3 +113,13 @@ def test_tiny_run_writes_config_metrics_summary_and_tensorboard(tiny_config, tmp
         (summary["per_seed"]["1"]["average_reward"] + summary["per_seed"]["2"]["average_reward"]) / 2
     )
     assert len(list((run_dir / "tensorboard").glob("seed_*/events.out.tfevents.*"))) == 2
+
+
+def test_algo_acktr_starts_from_its_preset_unless_a_config_is_given():
+    from pi_jax.cli import build_parser, config_from_args
+
+    acktr = config_from_args(build_parser().parse_args(["--algo", "acktr"]))
+    assert (acktr.algorithm, acktr.learning_rate, acktr.entropy_coef) == ("acktr", 0.25, 0.01)
+    on_paper = config_from_args(build_parser().parse_args(["--algo", "acktr", "--config", "paper"]))
+    assert (on_paper.algorithm, on_paper.learning_rate) == ("acktr", 3e-4)
+    assert config_from_args(build_parser().parse_args([])).algorithm == "ppo"
