@@ -343,11 +343,14 @@ def kfac(
             jax.tree.map(lambda old, new: decay * old + (1.0 - decay) * new, old_factors, factors[block.layer])
             for old_factors, block in zip(state.factors, plan.kronecker)
         )
-        eigen = jax.lax.cond(
-            state.count % inverse_every == 0,
-            lambda: tuple(_eigen(f) for f in running),
-            lambda: state.eigen,
-        )
+        if inverse_every == 1:
+            eigen = tuple(_eigen(f) for f in running)
+        else:
+            eigen = jax.lax.cond(
+                state.count % inverse_every == 0,
+                lambda: tuple(_eigen(f) for f in running),
+                lambda: state.eigen,
+            )
         step = natural_gradient(plan, eigen, grads, damping)
         lr = schedule(state.count)
         scale = trust_region_scale(grads, step, lr, kl_clip)

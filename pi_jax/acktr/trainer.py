@@ -27,7 +27,7 @@ from pi_jax.config import Config
 from pi_jax.envs import Env
 from pi_jax.onpolicy.gaussian import gaussian
 from pi_jax.onpolicy.rollout import SequenceBatch
-from pi_jax.onpolicy.trainer import OnPolicyTrainer, TrainState
+from pi_jax.onpolicy.trainer import OnPolicyTrainer, TrainState, over_seeds
 
 
 def acktr_loss(params: dict, batch: SequenceBatch, policy_apply, value_apply, config: Config):
@@ -79,6 +79,10 @@ class ACKTRTrainer(OnPolicyTrainer):
     def abstract_params(self):
         """The parameters' shapes (nothing computed): what the block plan is made from."""
         return jax.eval_shape(self.init_params, jax.random.PRNGKey(0))
+
+    def learn_seeds(self, states: TrainState, data: SequenceBatch, keys: jax.Array):
+        """`learn` for all seeds [S], one after another (`lax.map`)."""
+        return over_seeds(self.learn, "map")(states, data, keys)
 
     def learn(self, state: TrainState, data: SequenceBatch, key: jax.Array) -> tuple[TrainState, dict]:
         """One K-FAC step on the whole rollout `data` [T, N, ...]."""
