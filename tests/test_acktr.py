@@ -94,10 +94,11 @@ def test_the_recorded_statistics_reproduce_every_blocks_gradient(policy, env):
 
 @pytest.fixture(scope="module")
 def acktr_tiny_run(tmp_path_factory):
-    """The tiny config trained with ACKTR: 2 seeds, in one go."""
+    """The tiny config trained with ACKTR: 5 seeds (3 per device on 2 cores, where a vmapped
+    ACKTR update used to hang; docs/acktr.md), in one go."""
     from pi_jax.experiment import train
 
-    config = acktr_config("pi")
+    config = acktr_config("pi", seeds=5)
     run_dir = tmp_path_factory.mktemp("acktr") / "run"
     state, summary = train(config, run_dir, progress=False)
     return config, run_dir, state, summary
