@@ -24,6 +24,10 @@ def _add_xla_flag(name: str, value: str) -> None:
 # with jax/jaxlib 0.10.1 and 0.10.2 alike. Its concurrency-optimised scheduler is
 # what exposes it here; turning it off avoids the hang.
 _add_xla_flag("xla_cpu_enable_concurrency_optimized_scheduler", "false")
+if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
+    # MuJoCo picks its OpenGL backend once, when it is first imported (brax imports it): EGL
+    # renders offscreen without a display (pi_jax.render); its default, GLFW, needs one.
+    _os.environ["MUJOCO_GL"] = "egl"
 # One CPU device per core, so that the seeds train on all cores (pi_jax.devices).
 # XLA_FLAGS=--xla_force_host_platform_device_count=1 keeps everything on one core.
 _CORES = len(_os.sched_getaffinity(0)) if hasattr(_os, "sched_getaffinity") else (_os.cpu_count() or 1)

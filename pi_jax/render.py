@@ -12,22 +12,19 @@ after another, with the task, the step and the return so far on a strip below ea
 `--branches` (a `pi` run) draws the whole policy and each branch alone side by side, from the
 same episode start and with the same action noise: the paper's branch ablation, watched.
 
-Rendering is headless: with no display, MuJoCo is asked for an EGL context (MUJOCO_GL=egl,
-set here unless the caller chose one); Mesa's software EGL works without a GPU. Without an
-OpenGL context, .mp4 and .gif stop with one line saying what to install (exit 2).
+Rendering is headless: with no display, `import pi_jax` asks MuJoCo for an EGL context
+(MUJOCO_GL=egl, unless the caller chose one, and if pi_jax is imported before mujoco); Mesa's
+software EGL works without a GPU. Without an OpenGL context, .mp4 and .gif stop with one line
+saying what to install (exit 2).
 """
 
 from __future__ import annotations
-
-import os
-
-if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-    os.environ["MUJOCO_GL"] = "egl"  # before mujoco is imported: it reads MUJOCO_GL once
 
 import argparse
 import dataclasses
 import functools
 import math
+import os
 import pathlib
 import sys
 
@@ -69,6 +66,15 @@ def check_output(path: pathlib.Path) -> None:
 
 def check_opengl() -> None:
     """Makes (and frees) a tiny offscreen context, so a machine without OpenGL fails in a second."""
+    error = _opengl_error()
+    if error:
+        raise RenderError(error)
+
+
+@functools.cache
+def _opengl_error() -> str | None:
+    """Why no OpenGL context can be made, or None. Tried once per process: a second failed
+    attempt can abort the process inside MuJoCo's GLFW backend."""
     try:
         import mujoco
 
@@ -76,10 +82,11 @@ def check_opengl() -> None:
         mujoco.Renderer(model, 8, 8).close()
     except Exception as error:  # mujoco raises FatalError, ImportError or RuntimeError by backend
         backend = os.environ.get("MUJOCO_GL", "(unset)")
-        raise RenderError(
+        return (
             f"no OpenGL context for MuJoCo's renderer (MUJOCO_GL={backend}: {str(error).splitlines()[0]}); "
             f"install {GL_PACKAGES}, or write --out FILE.html, which needs none"
-        ) from None
+        )
+    return None
 
 
 def play(run_dir, seed: int, step: int | None, branches, episodes: int, deterministic: bool):
