@@ -53,10 +53,15 @@ def _apply_both(policy, value, params, batch: SequenceBatch, perturbations=None)
     return mean, values, policy_record.inputs | value_record.inputs
 
 
+def recorded_shapes(policy, value, params, batch: SequenceBatch) -> dict:
+    """{layer: shape of its recorded input}, traced only; `params` may be abstract."""
+    return jax.eval_shape(lambda p: _apply_both(policy, value, p, batch)[2], params)
+
+
 def plan(policy, value, params, config, observation_size: int) -> kfac.Blocks:
     """The block of every parameter (module docstring); `params` may be abstract (shapes only)."""
     batch = dummy_batch(config, observation_size, policy.initial_carry((config.num_envs,)))
-    inputs = jax.eval_shape(lambda p: _apply_both(policy, value, p, batch)[2], params)
+    inputs = recorded_shapes(policy, value, params, batch)
     return kfac.blocks(
         params,
         list(inputs),
@@ -84,8 +89,7 @@ def fisher_loss(policy, value, params, batch: SequenceBatch, key):
 
 
 def zero_perturbations(blocks: kfac.Blocks, policy, value, params, batch: SequenceBatch) -> dict:
-    shapes = jax.eval_shape(lambda: _apply_both(policy, value, params, batch)[2])
-    return kfac.zero_perturbations(blocks, params, shapes)
+    return kfac.zero_perturbations(blocks, params, recorded_shapes(policy, value, params, batch))
 
 
 def fisher_factors(blocks: kfac.Blocks, policy, value, params, batch: SequenceBatch, key) -> dict:

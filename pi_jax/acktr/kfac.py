@@ -97,17 +97,6 @@ def recording(prefix: Path = (), perturbations: Mapping[Path, jax.Array] | None 
         _ACTIVE.reset(token)
 
 
-def taps(fn: Callable[[], Any], prefix: Path = ()) -> dict[Path, jax.ShapeDtypeStruct]:
-    """The shapes of the inputs `fn()` feeds its tapped layers (traced, nothing computed)."""
-
-    def inputs_only():
-        with recording(prefix) as record:
-            fn()
-        return record.inputs
-
-    return jax.eval_shape(inputs_only)
-
-
 # --------------------------------------------------------------------------- blocks
 @dataclasses.dataclass(frozen=True)
 class KroneckerBlock:
@@ -207,7 +196,7 @@ def layer_factors(inputs: jax.Array, output_grads: jax.Array, with_bias: bool) -
 
 def zero_perturbations(plan: Blocks, params: Mapping, inputs: Mapping[Path, Any]) -> dict[Path, jax.Array]:
     """{layer: zeros [..., out]} for every block with an output of its own; `inputs`: the
-    recorded inputs (or their shapes, from `taps`)."""
+    recorded inputs (or their shapes, from `jax.eval_shape`)."""
     return {
         block.layer: jnp.zeros((*inputs[block.layer].shape[:-1], _block_matrix(params, block).shape[-1]))
         for block in plan.kronecker
