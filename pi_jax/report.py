@@ -9,7 +9,8 @@ DIR/table1.md and DIR/table1.csv (rows: tasks; columns: average and final reward
 per policy, mean +- std over seeds), DIR/aggregate.md and DIR/aggregate.png (normalised
 scores across tasks: IQM, mean and P(PI > rival) with stratified-bootstrap CIs;
 pi_jax.aggregate_report), and prints the tables and any notes.
-`--paper` adds the paper's Table-1 value after each of ours (pi_jax/data/paper_table1.csv)
+`--paper` adds the paper's Table-1 value after each of ours (pi_jax/data/paper_table1.csv:
+a column of its own in the CSV, in parentheses in the markdown)
 and counts, metric by metric, the tasks on which PI beats SCN and MLP in both.
 In the markdown table, PI's value is in bold where it beats every other policy shown.
 
@@ -263,13 +264,22 @@ def claim_notes(stats, published, envs: Sequence[str]) -> list[str]:
     return notes
 
 
-def markdown_table(header: list[str], rows: list[list[str]], bold: set[tuple[int, int]] = frozenset()) -> str:
-    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
-    lines += [
-        "| " + " | ".join(f"**{cell}**" if (i, j) in bold else (cell or "–") for j, cell in enumerate(row)) + " |"
-        for i, row in enumerate(rows)
-    ]
-    return "\n".join(lines) + "\n"
+def markdown_table(table: Table) -> str:
+    """The table for reading: each "(paper)" column folded into the cell before it, as
+    "ours (paper's)", so that three policies and two metrics make seven columns, not 13."""
+    header = table.header
+    shown = [j for j, name in enumerate(header) if not name.endswith(" (paper)")]
+    paper_column = {j: j + 1 for j in shown if j + 1 < len(header) and header[j + 1].endswith(" (paper)")}
+
+    def cell(i: int, j: int) -> str:
+        ours = table.rows[i][j]
+        text = f"**{ours}**" if (i, j) in table.bold else (ours or "–")
+        paper = table.rows[i][paper_column[j]] if j in paper_column else ""
+        return text + (f" ({paper})" if paper else "")
+
+    lines = ["| " + " | ".join(header[j] for j in shown) + " |", "| " + " | ".join("---" for _ in shown) + " |"]
+    lines += ["| " + " | ".join(cell(i, j) for j in shown) + " |" for i in range(len(table.rows))]
+    return "\n".join(lines) + "\n" + ("\nIn parentheses: the paper's value (Table 1).\n" if paper_column else "")
 
 
 def smoothed(env_steps: np.ndarray, values: np.ndarray, window: float) -> np.ndarray:
@@ -412,7 +422,7 @@ def write_report(
     out_dir.mkdir(parents=True, exist_ok=True)
     table = table_rows(runs, paper)
     (out_dir / "table1.md").write_text(
-        markdown_table(table.header, table.rows, table.bold)
+        markdown_table(table)
         + "".join(f"\n{claim}\n" for claim in table.notes)
         + "".join(f"\nNote: {n}\n" for n in notes)
     )
@@ -433,6 +443,7 @@ def write_report(
         "header": table.header,
         "rows": table.rows,
         "bold": table.bold,
+        "table": table,
         "claims": table.notes,
         "notes": notes,
     }
@@ -463,7 +474,7 @@ def main(argv: list[str] | None = None) -> int:
         result = write_report(args.run_dirs, args.out, paper=args.paper, smooth=smooth, band=args.band)
     except UserError as error:
         exit_with_error(parser, error)
-    print(markdown_table(result["header"], result["rows"], result["bold"]), end="")
+    print(markdown_table(result["table"]), end="")
     for claim in result["claims"]:
         print(claim)
     for note in result["notes"]:

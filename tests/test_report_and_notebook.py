@@ -85,7 +85,11 @@ def test_report_beside_the_paper_marks_where_pi_beats_both(tiny_run, tmp_path):
     assert row[7:12:2] == ["2500.0 ± 500.0", "2000.0 ± 0.0", "1250.0 ± 250.0"]
     # the average rewards are equal (the same metrics), so PI beats both on the final reward only
     assert result["bold"] == {(0, 7)}
-    assert "| **2500.0 ± 500.0** |" in result["markdown"].read_text()
+    markdown = result["markdown"].read_text().splitlines()
+    # the markdown folds each paper column into the cell before it
+    assert markdown[0] == "| task | average: pi | average: scn | average: mlp | final: pi | final: scn | final: mlp |"
+    final_cells = ["**2500.0 ± 500.0** (2274)", "2000.0 ± 0.0 (2272)", "1250.0 ± 250.0 (1449) |"]
+    assert markdown[2].split(" | ")[4:] == final_cells
     assert result["claims"] == [
         "average reward: PI > SCN on 0 of 1 tasks (the paper: 1 of 1); PI > MLP on 0 of 1 tasks (the paper: 1 of 1)",
         "final reward: PI > SCN on 1 of 1 tasks (the paper: 1 of 1); PI > MLP on 1 of 1 tasks (the paper: 1 of 1)",
