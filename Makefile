@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 LOCK := requirements.lock
 
-.PHONY: setup train test test-fast lint lock clean
+.PHONY: setup train test test-fast lint results lock clean
 
 $(BIN)/.installed: pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
@@ -30,6 +30,13 @@ test-fast: setup
 lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+
+# The README's results: the reports of the committed runs (docs/table1, docs/acktr), their
+# tables copied into README.md's generated blocks (tests/test_generated_blocks.py checks them).
+results: setup
+	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme README.md
+	$(BIN)/python -m pi_jax.report results/table1/hopper-pi results/table1/hopper-mlp results/acktr/* \
+		--out docs/acktr --readme README.md
 
 # Re-resolve the lock from pyproject.toml's ranges (the latest versions they allow,
 # for every platform and Python >= 3.11). Needs uv (`pip install uv`).

@@ -1,6 +1,7 @@
 """Learning curves and a Table-1 report from run directories.
 
     python -m pi_jax.report RUN_DIR [RUN_DIR ...] [--out DIR] [--paper] [--smooth STEPS] [--band std|iqm]
+                            [--readme FILE]
 
 writes DIR/learning_curves.png (one panel per env, one colour per policy: each seed's
 curve smoothed, then the mean over seeds as a line and +- one standard deviation over
@@ -13,6 +14,8 @@ pi_jax.aggregate_report), and prints the tables and any notes.
 a column of its own in the CSV, in parentheses in the markdown)
 and counts, metric by metric, the tasks on which PI beats SCN and MLP in both.
 In the markdown table, PI's value is in bold where it beats every other policy shown.
+`--readme FILE` copies the new table1.md and aggregate.md into FILE's generated blocks
+(pi_jax.generated_blocks), so that a document's results are always the report's.
 
 A seed's learning curve is its `episode_return` column of metrics.csv against
 `env_steps`, carried forward over updates in which no episode finished (so that
@@ -34,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from pi_jax import aggregate
+from pi_jax import aggregate, generated_blocks
 from pi_jax.aggregate_report import write_aggregates
 from pi_jax.config import PAPER_TASKS, POLICIES, ConfigError, step_count
 from pi_jax.errors import UserError, exit_with_error
@@ -455,6 +458,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="report", help="output folder (default: ./report)")
     parser.add_argument("--paper", action="store_true", help="add the paper's Table-1 values beside ours")
     parser.add_argument(
+        "--readme",
+        metavar="FILE",
+        help="also copy the new tables into FILE's '<!-- generated from OUT/... -->' blocks (pi_jax.generated_blocks)",
+    )
+    parser.add_argument(
         "--smooth",
         metavar="STEPS",
         help="smooth each seed's curve over this many env steps, e.g. 50000 or 5e4 (default: 1/40 of the "
@@ -471,7 +479,11 @@ def main(argv: list[str] | None = None) -> int:
         smooth = None if args.smooth is None else float(step_count(args.smooth, "--smooth"))
         if smooth is not None and smooth < 0:
             raise ConfigError(f"--smooth must be 0 or more env steps, got {args.smooth!r}")
+        if args.readme and not pathlib.Path(args.readme).is_file():
+            raise UserError(f"--readme: no such file: {args.readme}")
         result = write_report(args.run_dirs, args.out, paper=args.paper, smooth=smooth, band=args.band)
+        tables = {result["markdown"]} | ({pathlib.Path(args.out) / "aggregate.md"} if result["aggregates"] else set())
+        refreshed = generated_blocks.refresh(args.readme, tables) if args.readme else []
     except UserError as error:
         exit_with_error(parser, error)
     print(markdown_table(result["table"]), end="")
@@ -484,6 +496,8 @@ def main(argv: list[str] | None = None) -> int:
         print((pathlib.Path(args.out) / "aggregate.md").read_text().split("\nNote: ")[0], end="")
         written += [pathlib.Path(args.out) / name for name in ("aggregate.md", "aggregate.png")]
     print("written: " + ", ".join(map(str, written)))
+    if refreshed:
+        print(f"refreshed in {args.readme}: " + ", ".join(refreshed))
     return 0
 
 

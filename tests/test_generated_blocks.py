@@ -1,0 +1,66 @@
+"""Generated blocks: a document's results are its report's files, copied, never typed."""
+
+import pathlib
+
+import pytest
+
+from pi_jax import generated_blocks
+from pi_jax.errors import UserError
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+DOCUMENT = """# Results
+
+<!-- generated from out/table1.md -->
+old table
+<!-- end generated -->
+
+Prose stays.
+
+<!-- generated from other/aggregate.md -->
+other block
+<!-- end generated -->
+"""
+
+
+@pytest.fixture
+def document(tmp_path):
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "table1.md").write_text("| task | pi |\n| --- | --- |\n| hopper | 1 |\n")
+    path = tmp_path / "README.md"
+    path.write_text(DOCUMENT)
+    return path
+
+
+def test_refresh_rewrites_only_the_blocks_of_the_given_files(document):
+    source = document.parent / "out" / "table1.md"
+    assert generated_blocks.stale_blocks(document) == ["out/table1.md", "other/aggregate.md"]
+    assert generated_blocks.refresh(document, {source}) == ["out/table1.md"]
+    assert document.read_text() == DOCUMENT.replace("old table\n", source.read_text())
+    assert generated_blocks.stale_blocks(document) == ["other/aggregate.md"]  # its file does not exist
+    assert generated_blocks.blocks(document.read_text()) == ["out/table1.md", "other/aggregate.md"]
+
+
+def test_refresh_adds_a_missing_final_newline(document):
+    source = document.parent / "out" / "table1.md"
+    source.write_text("no newline")
+    generated_blocks.refresh(document, {source})
+    assert "<!-- generated from out/table1.md -->\nno newline\n<!-- end generated -->" in document.read_text()
+    assert "out/table1.md" not in generated_blocks.stale_blocks(document)
+
+
+def test_a_missing_source_or_block_is_refused_and_nothing_is_written(document):
+    with pytest.raises(UserError, match="names other/aggregate.md, which does not exist"):
+        generated_blocks.refresh(document)
+    assert document.read_text() == DOCUMENT
+    with pytest.raises(UserError, match="no '<!-- generated from ... -->' block for"):
+        generated_blocks.refresh(document, {document.parent / "elsewhere.md"})
+    with pytest.raises(UserError, match="no such file"):
+        generated_blocks.refresh(document.parent / "missing.md")
+
+
+def test_the_readme_shows_the_committed_reports():
+    """Regenerate with `make results` when this fails."""
+    readme = ROOT / "README.md"
+    assert "docs/table1/table1.md" in generated_blocks.blocks(readme.read_text())
+    assert generated_blocks.stale_blocks(readme) == []
