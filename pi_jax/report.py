@@ -14,6 +14,8 @@ pi_jax.aggregate_report), and prints the tables and any notes.
 a column of its own in the CSV, in parentheses in the markdown)
 and counts, metric by metric, the tasks on which PI beats SCN and MLP in both.
 In the markdown table, PI's value is in bold where it beats every other policy shown.
+Runs of one policy whose configs differ (an ablation) are labelled by the keys they change,
+"pi[lstm_layers=2]" (`with_variant_labels`).
 `--readme FILE` copies the new table1.md and aggregate.md into FILE's generated blocks
 (pi_jax.generated_blocks), so that a document's results are always the report's.
 
@@ -39,7 +41,7 @@ import numpy as np
 
 from pi_jax import aggregate, generated_blocks
 from pi_jax.aggregate_report import write_aggregates
-from pi_jax.config import PAPER_TASKS, POLICIES, ConfigError, step_count
+from pi_jax.config import PAPER_TASKS, POLICIES, Config, ConfigError, step_count
 from pi_jax.errors import UserError, exit_with_error
 from pi_jax.random_scores import RANDOM_SCORES
 from pi_jax.run_dir import load_run_config, read_metrics
@@ -87,6 +89,8 @@ class RunCurves:
     versions: dict[str, str] | None
     """The library versions the run used (summary.json); None if not recorded."""
     notes: list[str]
+    config: Config | None = None
+    """The run's config.yaml (`with_variant_labels` reads it)."""
 
 
 def carry_forward(values: np.ndarray) -> np.ndarray:
@@ -145,6 +149,7 @@ def load_run(run_dir: str | pathlib.Path) -> RunCurves:
         final,
         versions,
         notes,
+        config,
     )
 
 
@@ -335,12 +340,12 @@ def plot_learning_curves(
 
     window = default_window(runs) if window is None else window
     envs = list(dict.fromkeys(r.env for r in runs))
+    colour_of = colours([r.policy for r in runs])
     fig, axes = plt.subplots(1, len(envs), figsize=(5.5 * len(envs), 4), squeeze=False)
     for ax, env in zip(axes[0], envs):
         for run in sorted((r for r in runs if r.env == env), key=lambda r: _policy_order(r.policy)):
-            policy, _, algorithm = run.policy.partition("/")
-            colour = POLICY_COLOURS.get(policy)
-            style = "--" if algorithm else "-"
+            colour = colour_of[run.policy]
+            style = "--" if label_parts(run.policy)[1] else "-"
             label = f"{run.policy} ({len(run.seeds)} seed{'s' if len(run.seeds) != 1 else ''})"
             if window > 0:
                 raw_mean, _ = _mean_and_std(run.returns)
@@ -379,16 +384,82 @@ def in_table_order(runs: Sequence[RunCurves]) -> list[RunCurves]:
 
 
 def policy_label(policy: str, algorithm: str) -> str:
-    """How reports name a run's policy: "pi" for PPO (the paper's main algorithm), "pi/acktr" else."""
+    """How reports name a run's policy: "pi" for PPO (the paper's main algorithm), "pi/acktr" else.
+    `with_variant_labels` may add the config values that set a run apart: "pi[lstm_layers=2]"."""
     return policy if algorithm == "ppo" else f"{policy}/{algorithm}"
 
 
-def _policy_order(label: str) -> tuple[int, int, str]:
+def label_parts(label: str) -> tuple[str, str, str]:
+    """ "pi/acktr[lstm_layers=2]" -> ("pi", "acktr", "lstm_layers=2"); missing parts are ""."""
+    name, _, variant = label.partition("[")
+    policy, _, algorithm = name.partition("/")
+    return policy, algorithm, variant.rstrip("]")
+
+
+NOT_A_VARIANT = frozenset(
+    {"env", "policy", "algorithm", "seeds", "total_steps", "updates_per_chunk", "checkpoint_every", "keep_checkpoints"}
+)
+"""Config keys that never name a variant: what the label already says, the run's length (a note
+of its own) and how often it is saved, which do not change what it learns."""
+
+
+def _value_text(value: Any) -> str:
+    return (
+        "x".join(map(str, value))
+        if isinstance(value, tuple)
+        else f"{value:g}"
+        if isinstance(value, float)
+        else str(value)
+    )
+
+
+def with_variant_labels(runs: Sequence[RunCurves]) -> list[RunCurves]:
+    """Runs of one policy label whose configs differ (an ablation: `pi` and `pi` with
+    lstm_layers=2) get the differing keys where they leave the default in their label,
+    "pi[lstm_layers=2]", so that each has its own column and curve; the run at the defaults
+    keeps the plain label. Keys in NOT_A_VARIANT are ignored."""
+    defaults = Config()
+    labelled = []
+    for run in runs:
+        group = [r.config for r in runs if r.policy == run.policy and r.config is not None]
+        if run.config is None or len(group) < 2:
+            labelled.append(run)
+            continue
+        keys = [
+            f.name
+            for f in dataclasses.fields(Config)
+            if f.name not in NOT_A_VARIANT and len({getattr(c, f.name) for c in group}) > 1
+        ]
+        variant = ",".join(
+            f"{k}={_value_text(getattr(run.config, k))}" for k in keys if getattr(run.config, k) != getattr(defaults, k)
+        )
+        labelled.append(dataclasses.replace(run, policy=f"{run.policy}[{variant}]") if variant else run)
+    return labelled
+
+
+VARIANT_COLOURS = ("tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+
+
+def colours(labels: Sequence[str]) -> dict[str, str]:
+    """A colour per label: the policy's (POLICY_COLOURS; its ACKTR run shares it, dashed), and
+    for each variant the next of VARIANT_COLOURS."""
+    variants = [label for label in dict.fromkeys(labels) if label_parts(label)[2]]
+    return {
+        label: (
+            VARIANT_COLOURS[variants.index(label) % len(VARIANT_COLOURS)]
+            if label in variants
+            else POLICY_COLOURS.get(label_parts(label)[0], "black")
+        )
+        for label in labels
+    }
+
+
+def _policy_order(label: str) -> tuple[int, int, str, str]:
     """The paper's Table-1 policies first (pi, scn, mlp), then the others, each with PPO before
-    other learners: legends and columns agree."""
-    policy, _, algorithm = label.partition("/")
+    other learners and before its variants: legends and columns agree."""
+    policy, algorithm, variant = label_parts(label)
     order = list(dict.fromkeys((*TABLE_POLICIES, *POLICIES)))
-    return (order.index(policy) if policy in order else len(order), bool(algorithm), algorithm)
+    return (order.index(policy) if policy in order else len(order), bool(algorithm), algorithm, variant)
 
 
 def _steps_label(x: float, _position=None) -> str:
@@ -412,7 +483,7 @@ def write_report(
     aggregates and notes (`claims`: PI against SCN and MLP, task by task, beside the paper's
     with `paper`). `smooth`: the curves' smoothing window in env steps (None: `default_window`;
     0: raw); `band`: one of BANDS; `random_scores`: the CSV of untrained-policy returns."""
-    runs = in_table_order([load_run(d) for d in run_dirs])
+    runs = in_table_order(with_variant_labels([load_run(d) for d in run_dirs]))
     notes = [n for r in runs for n in r.notes] + version_notes(runs)
     for env in dict.fromkeys(r.env for r in runs):
         lengths = {int(r.env_steps[-1]) if len(r.env_steps) else 0 for r in runs if r.env == env}
@@ -434,7 +505,7 @@ def write_report(
     window = plot_learning_curves(runs, out_dir / "learning_curves.png", smooth, band)
     policies = sorted(dict.fromkeys(r.policy for r in runs), key=_policy_order)
     aggregates, aggregate_notes = write_aggregates(
-        runs, out_dir, policies, paper_table(), POLICY_COLOURS, random_scores
+        runs, out_dir, policies, paper_table(), colours(policies), random_scores
     )
     notes += aggregate_notes
     return {

@@ -1,0 +1,69 @@
+"""How the report names runs: an ablation's variants of one policy get their own labels,
+columns and colours; runs that differ only in how they were run do not."""
+
+import pathlib
+
+import numpy as np
+
+from pi_jax.config import Config
+from pi_jax.report import (
+    POLICY_COLOURS,
+    RunCurves,
+    colours,
+    label_parts,
+    policy_label,
+    table_rows,
+    with_variant_labels,
+)
+
+
+def run(policy="pi", algorithm="ppo", final=100.0, **config):
+    cfg = Config().replace(policy=policy, algorithm=algorithm, **config)
+    rewards = {1: final, 2: final}
+    return RunCurves(
+        pathlib.Path(f"hopper-{policy}"),
+        "hopper",
+        policy_label(policy, algorithm),
+        [1, 2],
+        np.zeros(0),
+        np.zeros((2, 0)),
+        rewards,
+        rewards,
+        None,
+        [],
+        cfg,
+    )
+
+
+def test_variants_of_one_policy_are_labelled_by_the_keys_they_change():
+    runs = [run(), run(lstm_layers=2), run(lstm_hidden_size=128, learning_rate=1e-3), run("mlp")]
+    labels = [r.policy for r in with_variant_labels(runs)]
+    assert labels == ["pi", "pi[lstm_layers=2]", "pi[learning_rate=0.001,lstm_hidden_size=128]", "mlp"]
+    assert label_parts("pi/acktr[lstm_layers=2]") == ("pi", "acktr", "lstm_layers=2")
+    assert label_parts("mlp") == ("mlp", "", "")
+
+
+def test_runs_that_differ_in_length_or_saving_alone_are_not_variants():
+    runs = [run(), run(total_steps=1_000_000, checkpoint_every=5, keep_checkpoints=1, seeds=3)]
+    assert [r.policy for r in with_variant_labels(runs)] == ["pi", "pi"]
+
+
+def test_a_lone_run_keeps_its_label_whatever_its_config():
+    runs = [run(algorithm="acktr", learning_rate=0.25), run(nonlinear_hidden_sizes=(32, 32))]
+    assert [r.policy for r in with_variant_labels(runs)] == ["pi/acktr", "pi"]
+    tuples = [run(), run(nonlinear_hidden_sizes=(32, 32))]
+    assert [r.policy for r in with_variant_labels(tuples)][1] == "pi[nonlinear_hidden_sizes=32x32]"
+
+
+def test_variants_get_columns_after_their_policy_and_colours_of_their_own():
+    runs = with_variant_labels([run("mlp", final=50.0), run(lstm_layers=2, final=300.0), run(final=200.0)])
+    table = table_rows(runs)
+    assert table.header == [
+        "task", "average: pi", "average: pi[lstm_layers=2]", "average: mlp",
+        "final: pi", "final: pi[lstm_layers=2]", "final: mlp",
+    ]  # fmt: skip
+    assert table.rows[0][4:] == ["200.0 ± 0.0", "300.0 ± 0.0", "50.0 ± 0.0"]
+    assert table.bold == set()  # the variant beats the plain PI, which is then not bold
+    colour = colours(["pi", "pi[lstm_layers=2]", "pi/acktr", "mlp"])
+    assert colour["pi"] == colour["pi/acktr"] == POLICY_COLOURS["pi"] and colour["mlp"] == POLICY_COLOURS["mlp"]
+    assert colour["pi[lstm_layers=2]"] not in POLICY_COLOURS.values()
