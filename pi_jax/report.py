@@ -9,7 +9,8 @@ seeds as a band, or with `--band iqm` the IQM over seeds and its 95% bootstrap C
 DIR/table1.md and DIR/table1.csv (rows: tasks; columns: average and final reward
 per policy, mean +- std over seeds), DIR/aggregate.md and DIR/aggregate.png (normalised
 scores across tasks: IQM, mean and P(PI > rival) with stratified-bootstrap CIs;
-pi_jax.aggregate_report), and prints the tables and any notes.
+pi_jax.aggregate_report), DIR/evaluation.md where runs have an eval.json (each run's
+evaluation, branch by branch; pi_jax.evaluation_report), and prints the tables and any notes.
 `--paper` adds the paper's Table-1 value after each of ours (pi_jax/data/paper_table1.csv:
 a column of its own in the CSV, in parentheses in the markdown)
 and counts, metric by metric, the tasks on which PI beats SCN and MLP in both.
@@ -43,6 +44,7 @@ from pi_jax import aggregate, generated_blocks
 from pi_jax.aggregate_report import write_aggregates
 from pi_jax.config import PAPER_TASKS, POLICIES, Config, ConfigError, step_count
 from pi_jax.errors import UserError, exit_with_error
+from pi_jax.evaluation_report import write_evaluation
 from pi_jax.random_scores import RANDOM_SCORES
 from pi_jax.run_dir import load_run_config, read_metrics
 
@@ -479,7 +481,8 @@ def write_report(
     random_scores: str | pathlib.Path = RANDOM_SCORES,
 ) -> dict[str, Any]:
     """Writes learning_curves.png, table1.md, table1.csv and (where the runs allow, see
-    pi_jax.aggregate_report) aggregate.md and aggregate.png to `out_dir`; returns paths, table,
+    pi_jax.aggregate_report) aggregate.md and aggregate.png, and evaluation.md (where a run has
+    an eval.json) to `out_dir`; returns paths, table,
     aggregates and notes (`claims`: PI against SCN and MLP, task by task, beside the paper's
     with `paper`). `smooth`: the curves' smoothing window in env steps (None: `default_window`;
     0: raw); `band`: one of BANDS; `random_scores`: the CSV of untrained-policy returns."""
@@ -510,6 +513,7 @@ def write_report(
     notes += aggregate_notes
     return {
         "aggregates": aggregates,
+        "evaluation": write_evaluation(runs, out_dir),
         "smoothing_window": window,
         "png": out_dir / "learning_curves.png",
         "markdown": out_dir / "table1.md",
@@ -554,6 +558,7 @@ def main(argv: list[str] | None = None) -> int:
             raise UserError(f"--readme: no such file: {args.readme}")
         result = write_report(args.run_dirs, args.out, paper=args.paper, smooth=smooth, band=args.band)
         tables = {result["markdown"]} | ({pathlib.Path(args.out) / "aggregate.md"} if result["aggregates"] else set())
+        tables |= {result["evaluation"]} if result["evaluation"] else set()
         refreshed = generated_blocks.refresh(args.readme, tables) if args.readme else []
     except UserError as error:
         exit_with_error(parser, error)
@@ -566,6 +571,8 @@ def main(argv: list[str] | None = None) -> int:
     if result["aggregates"]:
         print((pathlib.Path(args.out) / "aggregate.md").read_text().split("\nNote: ")[0], end="")
         written += [pathlib.Path(args.out) / name for name in ("aggregate.md", "aggregate.png")]
+    if result["evaluation"]:
+        written.append(result["evaluation"])
     print("written: " + ", ".join(map(str, written)))
     if refreshed:
         print(f"refreshed in {args.readme}: " + ", ".join(refreshed))
