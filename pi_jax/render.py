@@ -27,6 +27,7 @@ import math
 import os
 import pathlib
 import sys
+import warnings
 
 import numpy as np
 
@@ -197,7 +198,11 @@ def write_video(path: pathlib.Path, frames: list[np.ndarray], fps: float) -> Non
     if path.suffix == ".gif":
         imageio.mimwrite(path, frames, duration=1000.0 / fps, loop=0)
     else:
-        imageio.mimwrite(path, frames, fps=fps, codec="libx264", quality=7, macro_block_size=2)
+        with warnings.catch_warnings():
+            # imageio-ffmpeg starts ffmpeg with fork + exec, which JAX's fork warning cannot tell
+            # from a fork that goes on running Python; the child runs no JAX code.
+            warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
+            imageio.mimwrite(path, frames, fps=fps, codec="libx264", quality=7, macro_block_size=2)
 
 
 def write_html(path: pathlib.Path, env, played: Episodes) -> None:

@@ -29,6 +29,7 @@ def opengl_or_skip():
         pytest.skip(str(error))
 
 
+@pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")  # reading the mp4 back starts ffmpeg
 def test_gif_and_mp4_have_one_frame_per_drawn_step_and_show_motion(tiny_run, tmp_path):
     opengl_or_skip()
     run_dir = tiny_run[0]
