@@ -42,7 +42,7 @@ import numpy as np
 
 from pi_jax import aggregate, generated_blocks
 from pi_jax.aggregate_report import write_aggregates
-from pi_jax.config import PAPER_TASKS, POLICIES, Config, ConfigError, step_count
+from pi_jax.config import PAPER_TASKS, POLICIES, Config, ConfigError, as_run, step_count
 from pi_jax.errors import UserError, exit_with_error
 from pi_jax.evaluation_report import write_evaluation
 from pi_jax.random_scores import RANDOM_SCORES
@@ -415,26 +415,29 @@ def _value_text(value: Any) -> str:
     )
 
 
+def _changed_keys(config: Config) -> dict[str, Any]:
+    """{key: value} where the config leaves its task's defaults (`as_run`: swimmer's default
+    backend is `generalized`), keys of NOT_A_VARIANT aside."""
+    defaults = as_run(Config().replace(env=config.env))
+    return {
+        f.name: getattr(config, f.name)
+        for f in dataclasses.fields(Config)
+        if f.name not in NOT_A_VARIANT and getattr(config, f.name) != getattr(defaults, f.name)
+    }
+
+
 def with_variant_labels(runs: Sequence[RunCurves]) -> list[RunCurves]:
     """Runs of one policy label whose configs differ (an ablation: `pi` and `pi` with
-    lstm_layers=2) get the differing keys where they leave the default in their label,
-    "pi[lstm_layers=2]", so that each has its own column and curve; the run at the defaults
-    keeps the plain label. Keys in NOT_A_VARIANT are ignored."""
-    defaults = Config()
+    lstm_layers=2) get the keys where they leave their task's defaults and the other runs of
+    the label do not all agree, "pi[lstm_layers=2]", so that each has its own column and curve;
+    a run at the defaults keeps the plain label, and so does a key every run of the label shares
+    (ACKTR's learning rate)."""
+    changes = [None if run.config is None else _changed_keys(run.config) for run in runs]
     labelled = []
-    for run in runs:
-        group = [r.config for r in runs if r.policy == run.policy and r.config is not None]
-        if run.config is None or len(group) < 2:
-            labelled.append(run)
-            continue
-        keys = [
-            f.name
-            for f in dataclasses.fields(Config)
-            if f.name not in NOT_A_VARIANT and len({getattr(c, f.name) for c in group}) > 1
-        ]
-        variant = ",".join(
-            f"{k}={_value_text(getattr(run.config, k))}" for k in keys if getattr(run.config, k) != getattr(defaults, k)
-        )
+    for run, changed in zip(runs, changes):
+        group = [c for other, c in zip(runs, changes) if other.policy == run.policy and c is not None]
+        shown = [k for k, v in (changed or {}).items() if any(c.get(k) != v for c in group)]
+        variant = ",".join(f"{k}={_value_text(changed[k])}" for k in shown)
         labelled.append(dataclasses.replace(run, policy=f"{run.policy}[{variant}]") if variant else run)
     return labelled
 

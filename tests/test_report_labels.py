@@ -21,8 +21,8 @@ def run(policy="pi", algorithm="ppo", final=100.0, **config):
     cfg = Config().replace(policy=policy, algorithm=algorithm, **config)
     rewards = {1: final, 2: final}
     return RunCurves(
-        pathlib.Path(f"hopper-{policy}"),
-        "hopper",
+        pathlib.Path(f"{cfg.env}-{policy}"),
+        cfg.env,
         policy_label(policy, algorithm),
         [1, 2],
         np.zeros(0),
@@ -46,6 +46,22 @@ def test_variants_of_one_policy_are_labelled_by_the_keys_they_change():
 def test_runs_that_differ_in_length_or_saving_alone_are_not_variants():
     runs = [run(), run(total_steps=1_000_000, checkpoint_every=5, keep_checkpoints=1, seeds=3)]
     assert [r.policy for r in with_variant_labels(runs)] == ["pi", "pi"]
+
+
+def test_a_tasks_own_default_is_not_a_variant():
+    """brax's swimmer runs on `generalized` only (config.as_run); every other task on mjx."""
+    swimmer = run(env="swimmer", backend="generalized")
+    runs = [run(), swimmer, run(env="swimmer", backend="generalized", lstm_layers=2)]
+    assert [r.policy for r in with_variant_labels(runs)] == ["pi", "pi", "pi[lstm_layers=2]"]
+    assert [r.policy for r in with_variant_labels([run(), run(backend="positional")])] == [
+        "pi",
+        "pi[backend=positional]",
+    ]
+
+
+def test_a_key_every_run_of_a_label_shares_is_not_a_variant():
+    runs = [run(algorithm="acktr", learning_rate=0.25), run(algorithm="acktr", learning_rate=0.25, lstm_layers=2)]
+    assert [r.policy for r in with_variant_labels(runs)] == ["pi/acktr", "pi/acktr[lstm_layers=2]"]
 
 
 def test_a_lone_run_keeps_its_label_whatever_its_config():
