@@ -22,6 +22,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from pi_jax import aggregate
+from pi_jax.markdown import table_lines
 from pi_jax.random_scores import RANDOM_SCORES, read_random_scores
 
 CONFIDENCE = 0.95
@@ -116,16 +117,14 @@ def markdown(matrices: ScoreMatrices, result: dict) -> str:
         f"{seeds} seeds each; point estimate [{CONFIDENCE:.0%} stratified-bootstrap CI, "
         f"{BOOTSTRAP_REPS:,} replicates].",
         "",
-        "| policy | " + " | ".join(STATISTICS) + " |",
-        "| --- | " + " | ".join("---" for _ in STATISTICS) + " |",
-        *(
-            f"| {p} | " + " | ".join(_interval_text(stats[name]) for name in STATISTICS) + " |"
-            for p, stats in result["per_policy"].items()
+        *table_lines(
+            ["policy", *STATISTICS],
+            [[p, *(_interval_text(stats[name]) for name in STATISTICS)] for p, stats in result["per_policy"].items()],
         ),
     ]
     if result["improvement"]:
-        lines += ["", "| comparison | probability of improvement |", "| --- | --- |"]
-        lines += [f"| P(pi > {rival}) | {_interval_text(e)} |" for rival, e in result["improvement"].items()]
+        improvement = [[f"P(pi > {rival})", _interval_text(e)] for rival, e in result["improvement"].items()]
+        lines += ["", *table_lines(["comparison", "probability of improvement"], improvement)]
     return "\n".join(lines) + "\n"
 
 

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from pi_jax.config import POLICY_BRANCHES
+from pi_jax.markdown import table_lines
 
 BRANCH_COLUMNS = {"all": "whole policy", **{b: f"{b} branch alone" for b in POLICY_BRANCHES["pi"]}}
 """eval.json's branch names and the columns that show them."""
@@ -47,8 +48,7 @@ def write_evaluation(runs: Sequence[Any], out_dir: pathlib.Path) -> pathlib.Path
     if not evaluated:
         return None
     header, rows = evaluation_rows(evaluated)
-    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
-    lines += ["| " + " | ".join(cell or "–" for cell in row) + " |" for row in rows]
+    lines = table_lines(header, rows)
     actions = " and ".join(sorted({"deterministic" if e["deterministic"] else "stochastic" for _, e in evaluated}))
     path = out_dir / "evaluation.md"
     path.write_text(

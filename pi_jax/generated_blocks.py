@@ -46,8 +46,7 @@ def refresh(document_path: str | pathlib.Path, sources: set[pathlib.Path] | None
         if not source.is_file():
             raise UserError(f"{path}: a generated block names {match.group(2)}, which does not exist")
         refreshed.append(match.group(2))
-        text = source.read_text()
-        return match.group(1) + text + ("" if text.endswith("\n") else "\n") + match.group(4)
+        return match.group(1) + _block_text(source) + match.group(4)
 
     updated = BLOCK.sub(replace, document)
     if not refreshed:
@@ -64,7 +63,12 @@ def stale_blocks(document_path: str | pathlib.Path) -> list[str]:
     stale = []
     for match in BLOCK.finditer(path.read_text()):
         source = folder / match.group(2)
-        text = source.read_text() if source.is_file() else None
-        if text is None or match.group(3) != text + ("" if text.endswith("\n") else "\n"):
+        if not source.is_file() or match.group(3) != _block_text(source):
             stale.append(match.group(2))
     return stale
+
+
+def _block_text(source: pathlib.Path) -> str:
+    """What a block of `source` holds: its text, ending in a newline."""
+    text = source.read_text()
+    return text if text.endswith("\n") else text + "\n"

@@ -45,6 +45,7 @@ from pi_jax.aggregate_report import write_aggregates
 from pi_jax.config import PAPER_TASKS, POLICIES, Config, ConfigError, as_run, step_count
 from pi_jax.errors import UserError, exit_with_error
 from pi_jax.evaluation_report import write_evaluation
+from pi_jax.markdown import table_lines
 from pi_jax.random_scores import RANDOM_SCORES
 from pi_jax.run_dir import load_run_config, read_metrics
 
@@ -287,8 +288,7 @@ def markdown_table(table: Table) -> str:
         paper = table.rows[i][paper_column[j]] if j in paper_column else ""
         return text + (f" ({paper})" if paper else "")
 
-    lines = ["| " + " | ".join(header[j] for j in shown) + " |", "| " + " | ".join("---" for _ in shown) + " |"]
-    lines += ["| " + " | ".join(cell(i, j) for j in shown) + " |" for i in range(len(table.rows))]
+    lines = table_lines([header[j] for j in shown], [[cell(i, j) for j in shown] for i in range(len(table.rows))])
     return "\n".join(lines) + "\n" + ("\nIn parentheses: the paper's value (Table 1).\n" if paper_column else "")
 
 
@@ -406,13 +406,10 @@ of its own) and how often it is saved, which do not change what it learns."""
 
 
 def _value_text(value: Any) -> str:
-    return (
-        "x".join(map(str, value))
-        if isinstance(value, tuple)
-        else f"{value:g}"
-        if isinstance(value, float)
-        else str(value)
-    )
+    """A config value as a label shows it: (64, 64) -> "64x64", 3e-4 -> "0.0003"."""
+    if isinstance(value, tuple):
+        return "x".join(map(str, value))
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 def _changed_keys(config: Config) -> dict[str, Any]:
