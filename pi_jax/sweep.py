@@ -22,6 +22,11 @@ machine, `--parallel` at a time (default 1: one run already uses every core of a
 `--executor slurm` submits them as one SLURM job array (`--slurm KEY=VALUE` is passed to
 submitit as `slurm_KEY`, e.g. `--slurm partition=gpu`); a cell warned of its time limit or
 preempted saves its checkpoint and is requeued, and resumes where it stopped.
+
+A training process whose `metrics.csv` stops growing (XLA's CPU runtime can hang in a chunk,
+every thread idle) is killed after `--stall-min` minutes, or 20 times the median gap between
+its chunks if that is longer, and the cell continues from its last checkpoint, up to
+MAX_STALLS times.
 """
 
 from __future__ import annotations
@@ -53,6 +58,10 @@ SWEEP_KEYS = ("base", "out", "seeds", "steps", "set", "grid")
 NAMED_FIRST = ("env", "policy", "algorithm")
 """Grid keys that form the start of a cell's name, in this order, without `key=`."""
 STATES = ("pending", "running", "interrupted", "completed", "diverged")
+STALL_MINUTES = 15.0
+"""Default `--stall-min`: far above the import and compile before a run's first chunk (1-2 min)."""
+STALL_FACTOR = 20.0
+MAX_STALLS = 3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -290,6 +299,66 @@ def next_step(cell: Cell, status: CellStatus) -> str | None:
     return None
 
 
+# ----------------------------------------------------------------------------- the watchdog
+
+
+@dataclasses.dataclass
+class Watchdog:
+    """Tells when a training process has stopped making progress.
+
+    Progress is `metrics.csv` growing, which it does after every chunk (a few seconds to a
+    minute). The process has stalled when nothing grew for longer than `limit()`: `floor`
+    seconds, or `factor` times the median gap between its chunks if that is longer. Until the
+    file first grows (imports, compile), the floor alone holds.
+    """
+
+    floor: float
+    size: int
+    """The file's size when last seen (-1: no file)."""
+    last_change: float
+    """When the process started or the file last grew (seconds, a monotonic clock)."""
+    factor: float = STALL_FACTOR
+    gaps: list[float] = dataclasses.field(default_factory=list)
+    _grew: bool = False
+
+    def observe(self, now: float, size: int) -> None:
+        """Records the file's size at time `now`."""
+        if size == self.size:
+            return
+        if self._grew:
+            self.gaps.append(now - self.last_change)
+        self._grew = True
+        self.size, self.last_change = size, now
+
+    def limit(self) -> float:
+        """Seconds without progress that count as a stall."""
+        if not self.gaps:
+            return self.floor
+        median = sorted(self.gaps)[len(self.gaps) // 2]
+        return max(self.floor, self.factor * median)
+
+    def quiet_for(self, now: float) -> float:
+        return now - self.last_change
+
+    def stalled(self, now: float) -> bool:
+        return self.quiet_for(now) > self.limit()
+
+
+class Stalled(Exception):
+    """A training process made no progress for too long and was killed."""
+
+
+def _file_size(path: pathlib.Path) -> int:
+    try:
+        return path.stat().st_size
+    except OSError:
+        return -1
+
+
+def _minutes(seconds: float) -> str:
+    return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.0f} s"
+
+
 # ----------------------------------------------------------------------------- the job
 
 
@@ -320,18 +389,38 @@ class CellJob:
     The next step is read from the directory when the job starts, so a requeued job
     continues from the latest checkpoint. When submitit warns of a time limit or a
     preemption (`checkpoint`), the training process is asked to stop (SIGTERM: it saves
-    after its current chunk) and the same job is requeued.
+    after its current chunk) and the same job is requeued. A training process that stalls
+    (`Watchdog`, `stall_seconds`; None: never) is killed and the cell continued, at most
+    `max_stalls` times.
     """
 
-    def __init__(self, cell: Cell):
+    def __init__(self, cell: Cell, stall_seconds: float | None = STALL_MINUTES * 60, max_stalls: int = MAX_STALLS):
         self.cell = cell
+        self.stall_seconds = stall_seconds
+        self.max_stalls = max_stalls
         self._child: subprocess.Popen | None = None
 
     def __getstate__(self):
-        return {"cell": self.cell, "_child": None}
+        return {**self.__dict__, "_child": None}
 
     def __call__(self) -> str:
         check_config(self.cell)
+        stalls = 0
+        while True:
+            try:
+                return self._run_steps()
+            except Stalled as stall:
+                stalls += 1
+                if stalls > self.max_stalls:
+                    raise RuntimeError(f"cell {self.cell.name}: stalled {stalls} times; the last: {stall}") from None
+                print(
+                    f"pi_jax.sweep: {self.cell.name}: {stall}; continuing from its last checkpoint "
+                    f"(stall {stalls} of at most {self.max_stalls})",
+                    flush=True,
+                )
+
+    def _run_steps(self) -> str:
+        """Takes the cell from what its directory holds to completed and evaluated."""
         status = cell_status(self.cell)
         if status.state == "running":
             return f"running elsewhere (pid {status.pid})"
@@ -343,9 +432,10 @@ class CellJob:
             shutil.rmtree(self.cell.run_dir)
         for command in commands(self.cell, step):
             print(f"pi_jax.sweep: {shown(command)}", flush=True)
-            code = self._run(command)
+            training = command[:3] == PYTHON_TRAIN
+            code = self._run(command, watched=training)
             state = cell_status(self.cell).state
-            if command[:3] == PYTHON_TRAIN and state == "diverged":
+            if training and state == "diverged":
                 return state
             if code != 0:
                 raise RuntimeError(f"cell {self.cell.name}: {shown(command)} exited with {code}")
@@ -353,19 +443,37 @@ class CellJob:
                 raise RuntimeError(f"cell {self.cell.name}: {shown(command)} stopped before the end ({state})")
         return "completed"
 
-    def _run(self, command: list[str]) -> int:
+    def _run(self, command: list[str], watched: bool) -> int:
+        """Runs `command` to its end; Stalled if `watched` and its metrics stop growing."""
+        metrics = self.cell.run_dir / "metrics.csv"
         self._child = subprocess.Popen(command)
+        watchdog = Watchdog(self.stall_seconds, _file_size(metrics), time.monotonic()) if self.stall_seconds else None
         try:
             # Polled rather than a blocking wait(): `checkpoint` runs in a signal handler on this
             # thread, and its own wait() would find a blocking one's lock held.
             while (code := self._child.poll()) is None:
                 time.sleep(0.5)
+                if watched and watchdog is not None:
+                    now = time.monotonic()
+                    watchdog.observe(now, _file_size(metrics))
+                    if watchdog.stalled(now):
+                        self._kill_child()
+                        raise Stalled(
+                            f"no new metrics for {_minutes(watchdog.quiet_for(now))} "
+                            f"(limit {_minutes(watchdog.limit())}); killed the training process (pid {self._child.pid})"
+                        )
             return code
         except KeyboardInterrupt:  # cancelled: let the run save its checkpoint first
             self._stop_child()
             raise
         finally:
             self._child = None
+
+    def _kill_child(self) -> None:
+        """SIGKILL: a stalled process may not reach Python to handle SIGTERM; its run directory
+        keeps its last checkpoint, and the lock goes with the process."""
+        self._child.kill()
+        self._child.wait()
 
     def _stop_child(self, timeout: float = 600.0) -> None:
         child = self._child
@@ -386,7 +494,7 @@ class CellJob:
 
         signal.signal(submitit.JobEnvironment._usr_sig(), signal.SIG_IGN)
         self._stop_child()
-        return submitit.helpers.DelayedSubmission(CellJob(self.cell))
+        return submitit.helpers.DelayedSubmission(CellJob(self.cell, self.stall_seconds, self.max_stalls))
 
 
 # ----------------------------------------------------------------------------- the command
@@ -444,7 +552,9 @@ def make_executor(kind: str, folder: pathlib.Path, parallel: int, timeout_min: i
     return executor
 
 
-def run_local(executor, todo: Sequence[tuple[Cell, str]], parallel: int, poll_seconds: float = 2.0) -> None:
+def run_local(
+    executor, todo: Sequence[tuple[Cell, str]], parallel: int, stall_seconds: float | None, poll_seconds: float = 2.0
+) -> None:
     """Runs the cells `parallel` at a time, reporting each as it starts and ends."""
     waiting = list(todo)
     running: list[tuple[Cell, Any]] = []
@@ -453,7 +563,7 @@ def run_local(executor, todo: Sequence[tuple[Cell, str]], parallel: int, poll_se
         while waiting or running:
             while waiting and len(running) < parallel:
                 cell, step = waiting.pop(0)
-                job = executor.submit(CellJob(cell))
+                job = executor.submit(CellJob(cell, stall_seconds))
                 running.append((cell, job))
                 print(
                     f"pi_jax.sweep: [{finished + len(running)}/{len(todo)}] {cell.name}: {step} "
@@ -520,6 +630,15 @@ def build_parser() -> argparse.ArgumentParser:
         "that reaches it saves its checkpoint and is requeued",
     )
     parser.add_argument(
+        "--stall-min",
+        type=float,
+        default=STALL_MINUTES,
+        metavar="MINUTES",
+        help=f"kill a training process whose metrics.csv has not grown for this long (or {STALL_FACTOR:.0f} "
+        f"times the median gap between its chunks, if longer) and continue the cell from its last "
+        f"checkpoint, at most {MAX_STALLS} times (default {STALL_MINUTES:.0f}; 0: never)",
+    )
+    parser.add_argument(
         "--slurm",
         action="append",
         default=[],
@@ -536,6 +655,9 @@ def main(argv: list[str] | None = None) -> int:
         steps = _steps(args.steps) if args.steps is not None else None
         if args.parallel is not None and args.parallel < 1:
             raise ConfigError(f"--parallel must be at least 1, got {args.parallel}")
+        if not (args.stall_min >= 0 and math.isfinite(args.stall_min)):
+            raise ConfigError(f"--stall-min must be a number of minutes, 0 or more, got {args.stall_min}")
+        stall_seconds = args.stall_min * 60 or None
         slurm = dict(_slurm_option(text) for text in args.slurm)
         if slurm and args.executor != "slurm":
             raise ConfigError("--slurm needs --executor slurm")
@@ -565,7 +687,7 @@ def main(argv: list[str] | None = None) -> int:
         exit_with_error(parser, error)
     if args.executor == "slurm":
         with executor.batch():
-            jobs = [executor.submit(CellJob(cell)) for cell, _ in todo]
+            jobs = [executor.submit(CellJob(cell, stall_seconds)) for cell, _ in todo]
         again = shlex.join(["python", "-m", "pi_jax.sweep", args.sweep, *(["--out", args.out] if args.out else [])])
         print(
             f"pi_jax.sweep: submitted {len(jobs)} cells as SLURM job array {jobs[0].job_id.split('_')[0]} "
@@ -574,7 +696,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     previous = signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops the sweep as Ctrl-C does
     try:
-        run_local(executor, todo, parallel)
+        run_local(executor, todo, parallel, stall_seconds)
     except KeyboardInterrupt:
         print(status_table(sweep.cells))
         return 130

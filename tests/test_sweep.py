@@ -21,7 +21,7 @@ from pi_jax import cli
 from pi_jax import config as config_lib
 from pi_jax.config import ConfigError
 from pi_jax.run_dir import exclusive, holder, read_metrics, saved_updates
-from pi_jax.sweep import load_sweep, main
+from pi_jax.sweep import Watchdog, load_sweep, main
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -124,6 +124,41 @@ def test_the_shipped_sweeps_are_the_papers_table_and_ablations():
     assert ablations["hopper-pi-lstm_layers=2"].lstm_layers == 2
 
 
+def test_a_negative_stall_limit_exits_2_with_one_line(capsys):
+    assert "--stall-min must be a number of minutes, 0 or more, got -1.0" in error_line(
+        main, ["tiny", "--stall-min", "-1", "--dry-run"], capsys
+    )
+
+
+# ------------------------------------------------------------------ the watchdog, on a clock of its own
+
+
+def test_until_the_first_chunk_the_watchdog_allows_the_floor_alone():
+    watchdog = Watchdog(floor=60.0, size=-1, last_change=0.0)
+    watchdog.observe(59.5, -1)  # imports and compile: no metrics yet
+    assert not watchdog.stalled(59.5) and watchdog.stalled(60.5)
+    watchdog.observe(60.5, 100)  # the first chunk's rows, just in time
+    assert not watchdog.stalled(120.0) and watchdog.stalled(121.0)
+
+
+def test_the_watchdog_allows_twenty_times_the_median_gap_between_chunks_when_that_is_longer():
+    watchdog = Watchdog(floor=60.0, size=0, last_change=0.0)
+    for i, t in enumerate([100.0, 110.0, 120.0, 200.0], start=1):  # compile, then gaps of 10, 10, 80 s
+        watchdog.observe(t, 100 * i)
+    assert watchdog.gaps == [10.0, 10.0, 80.0]
+    assert watchdog.limit() == 200.0  # 20 x the median (10 s), above the floor
+    watchdog.observe(399.0, 400)  # no growth: the clock runs on from the last chunk
+    assert not watchdog.stalled(399.0) and watchdog.stalled(400.5)
+    assert watchdog.quiet_for(400.5) == 200.5
+
+
+def test_a_growing_file_never_stalls():
+    watchdog = Watchdog(floor=5.0, size=0, last_change=0.0)
+    for t in range(1, 1000):
+        watchdog.observe(float(t), t)
+        assert not watchdog.stalled(t + 4.9)
+
+
 def test_the_run_lock_names_its_holder_and_is_released(tmp_path):
     assert holder(tmp_path) is None
     with exclusive(tmp_path):
@@ -207,28 +242,53 @@ def test_a_locked_run_directory_is_refused_by_train(tiny_grid, capsys):
     assert f"is being trained by another process (pid {os.getpid()})" in err
 
 
-@pytest.mark.slow
-def test_a_cell_killed_with_sigkill_continues_from_its_checkpoint(tmp_path):
-    """SIGKILL leaves no chance to save: the next invocation resumes from the last checkpoint
-    and the run ends with the metrics of a run that was never stopped, row for row."""
-    spec = dict(base="tiny", steps=64 * 48, set={"checkpoint_every": 2}, grid={"policy": ["pi"]})
-    killed = write_sweep(tmp_path / "killed.yaml", out=str(tmp_path / "killed"), **spec)
-    whole = write_sweep(tmp_path / "whole.yaml", out=str(tmp_path / "whole"), **spec)
-    run = tmp_path / "killed" / "inverted_pendulum-pi"
+STOPPED_SPEC = dict(base="tiny", steps=64 * 48, set={"checkpoint_every": 2}, grid={"policy": ["pi"]})
+"""A cell of 48 tiny updates, checkpointed every 2: long enough to be stopped in the middle."""
 
-    first = subprocess.Popen(
-        [sys.executable, "-m", "pi_jax.sweep", str(killed)],
+
+@pytest.fixture(scope="module")
+def never_stopped(tmp_path_factory) -> pathlib.Path:
+    """The STOPPED_SPEC cell run through without a stop: the metrics a stopped one must end with."""
+    folder = tmp_path_factory.mktemp("never_stopped")
+    path = write_sweep(folder / "whole.yaml", out=str(folder / "whole"), **STOPPED_SPEC)
+    result = sweep(path)
+    assert result.returncode == 0, result.stdout + result.stderr
+    return folder / "whole" / "inverted_pendulum-pi"
+
+
+def start_sweep_and_freeze_its_run(path: pathlib.Path, run: pathlib.Path, *options) -> tuple[subprocess.Popen, int]:
+    """Starts `python -m pi_jax.sweep PATH`, waits for the run's first checkpoint and freezes
+    (SIGSTOP) the process training it, wherever it is; (the sweep, the frozen pid)."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "pi_jax.sweep", str(path), *options],
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
     )
     deadline = time.monotonic() + 600
-    while not saved_updates(run) and first.poll() is None and time.monotonic() < deadline:
+    while not saved_updates(run) and process.poll() is None and time.monotonic() < deadline:
         time.sleep(0.005)
     pid = holder(run)
-    assert pid, "the cell finished or never started before it could be killed"
-    os.kill(pid, signal.SIGSTOP)  # freeze it at once, wherever it is, then kill it
+    assert pid, "the cell finished or never started before it could be stopped"
+    os.kill(pid, signal.SIGSTOP)
+    return process, pid
+
+
+def assert_metrics_of_a_run_never_stopped(run: pathlib.Path, never_stopped: pathlib.Path) -> None:
+    rows = metric_rows(run)
+    keys = [(row[0], row[2]) for row in rows]  # (update, seed)
+    assert len(keys) == len(set(keys)) == 48 * 2
+    assert rows == metric_rows(never_stopped)
+
+
+@pytest.mark.slow
+def test_a_cell_killed_with_sigkill_continues_from_its_checkpoint(tmp_path, never_stopped):
+    """SIGKILL leaves no chance to save: the next invocation resumes from the last checkpoint
+    and the run ends with the metrics of a run that was never stopped, row for row."""
+    killed = write_sweep(tmp_path / "killed.yaml", out=str(tmp_path / "killed"), **STOPPED_SPEC)
+    run = tmp_path / "killed" / "inverted_pendulum-pi"
+    first, pid = start_sweep_and_freeze_its_run(killed, run, "--stall-min", "0")
     os.kill(pid, signal.SIGKILL)
     output, _ = first.communicate(timeout=120)
     assert first.returncode == 1, output
@@ -237,8 +297,20 @@ def test_a_cell_killed_with_sigkill_continues_from_its_checkpoint(tmp_path):
     assert "inverted_pendulum-pi  interrupted" in status
 
     assert sweep(killed).returncode == 0
-    assert sweep(whole).returncode == 0
-    rows = metric_rows(run)
-    keys = [(row[0], row[2]) for row in rows]  # (update, seed)
-    assert len(keys) == len(set(keys)) == 48 * 2
-    assert rows == metric_rows(tmp_path / "whole" / "inverted_pendulum-pi")
+    assert_metrics_of_a_run_never_stopped(run, never_stopped)
+
+
+@pytest.mark.slow
+def test_a_stalled_training_process_is_killed_and_the_cell_continues_in_the_same_sweep(tmp_path, never_stopped):
+    """A frozen process stands for XLA's CPU hang (alive, every thread idle, no metrics): the
+    watchdog kills it once its metrics have not grown for --stall-min, and the same sweep
+    resumes the cell to the metrics of a run that was never stopped."""
+    stalled = write_sweep(tmp_path / "stalled.yaml", out=str(tmp_path / "stalled"), **STOPPED_SPEC)
+    run = tmp_path / "stalled" / "inverted_pendulum-pi"
+    process, pid = start_sweep_and_freeze_its_run(stalled, run, "--stall-min", "0.5")
+    output, _ = process.communicate(timeout=600)
+    assert process.returncode == 0, output
+    log = "".join(p.read_text() for p in (tmp_path / "stalled" / ".submitit").glob("*_log.out"))
+    assert f"killed the training process (pid {pid}); continuing from its last checkpoint (stall 1 of at most 3)" in log
+    assert "inverted_pendulum-pi: completed" in output
+    assert_metrics_of_a_run_never_stopped(run, never_stopped)
