@@ -404,11 +404,16 @@ class CellJob:
         return {**self.__dict__, "_child": None}
 
     def __call__(self) -> str:
+        """What happened: the cell's state, and any stalls on the way."""
         check_config(self.cell)
         stalls = 0
         while True:
             try:
-                return self._run_steps()
+                outcome = self._run_steps()
+                if stalls:
+                    times = "once" if stalls == 1 else f"{stalls} times"
+                    return f"{outcome}; stalled {times}, killed and continued from its last checkpoint"
+                return outcome
             except Stalled as stall:
                 stalls += 1
                 if stalls > self.max_stalls:
@@ -592,12 +597,13 @@ def _outcome(cell: Cell, job) -> str:
     status = cell_status(cell)
     reward = "" if math.isnan(status.final_reward) else f", final reward {status.final_reward:.1f}"
     try:
-        job.result()
+        result = job.result()
     except Exception as error:  # submitit's error holds the job's traceback; its last line says why
         lines = [line for line in str(error).splitlines() if line.strip()] or ["unknown error"]
         reason = lines[-1].strip().removeprefix("RuntimeError: ")
         return f"failed ({reason}); {status.state}{reward}; log: {job.paths.stdout}"
-    return f"{status.state}{reward}"
+    _, _, note = str(result).partition("; ")  # CellJob's account past the state, e.g. a stall
+    return f"{status.state}{reward}" + (f"; {note}; log: {job.paths.stdout}" if note else "")
 
 
 def wait_until_saved(cells: Sequence[Cell]) -> None:

@@ -312,5 +312,5 @@ def test_a_stalled_training_process_is_killed_and_the_cell_continues_in_the_same
     assert process.returncode == 0, output
     log = "".join(p.read_text() for p in (tmp_path / "stalled" / ".submitit").glob("*_log.out"))
     assert f"killed the training process (pid {pid}); continuing from its last checkpoint (stall 1 of at most 3)" in log
-    assert "inverted_pendulum-pi: completed" in output
+    assert "; stalled once, killed and continued from its last checkpoint; log: " in output
     assert_metrics_of_a_run_never_stopped(run, never_stopped)
