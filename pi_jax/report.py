@@ -250,8 +250,15 @@ def beats_all(stats, env: str, metric: str, others: Sequence[str]) -> bool:
     return bool(rivals) and all(_mean(stats, env, metric, "pi") > r for r in rivals)
 
 
+def mean_gain(pairs: Sequence[tuple[float, float]]) -> float:
+    """The mean over tasks of PI's relative gain on a rival, (pi - rival) / |rival|, from
+    (pi, rival) pairs; the sign is right for negative rewards too (reacher)."""
+    return sum((pi - rival) / abs(rival) for pi, rival in pairs) / len(pairs)
+
+
 def claim_notes(stats, published, envs: Sequence[str]) -> list[str]:
-    """Per metric and rival: the tasks where PI's mean is higher, ours against the paper's."""
+    """Per metric and rival: the tasks where PI's mean is higher and PI's mean relative gain
+    (`mean_gain`), ours against the paper's over the same tasks."""
     notes = []
     for metric, short in METRICS.items():
         parts = []
@@ -263,12 +270,17 @@ def claim_notes(stats, published, envs: Sequence[str]) -> list[str]:
             ]
             if not tasks:
                 continue
-            ours = sum(_mean(stats, e, metric, "pi") > _mean(stats, e, metric, rival) for e in tasks)
-            part = f"PI > {rival.upper()} on {ours} of {len(tasks)} tasks"
-            theirs = [e for e in tasks if (e, metric, rival) in published and (e, metric, "pi") in published]
+            ours = [(_mean(stats, e, metric, "pi"), _mean(stats, e, metric, rival)) for e in tasks]
+            won = sum(pi > other for pi, other in ours)
+            part = f"PI > {rival.upper()} on {won} of {len(ours)} tasks, mean gain {mean_gain(ours):+.0%}"
+            theirs = [
+                (published[(e, metric, "pi")], published[(e, metric, rival)])
+                for e in tasks
+                if (e, metric, rival) in published and (e, metric, "pi") in published
+            ]
             if theirs:
-                won = sum(published[(e, metric, "pi")] > published[(e, metric, rival)] for e in theirs)
-                part += f" (the paper: {won} of {len(theirs)})"
+                won = sum(pi > other for pi, other in theirs)
+                part += f" (the paper: {won} of {len(theirs)}, {mean_gain(theirs):+.0%})"
             parts.append(part)
         if parts:
             notes.append(f"{short} reward: " + "; ".join(parts))

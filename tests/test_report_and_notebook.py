@@ -91,8 +91,10 @@ def test_report_beside_the_paper_marks_where_pi_beats_both(tiny_run, tmp_path):
     final_cells = ["**2500.0 ± 500.0** (2274)", "2000.0 ± 0.0 (2272)", "1250.0 ± 250.0 (1449) |"]
     assert markdown[2].split(" | ")[4:] == final_cells
     assert result["claims"] == [
-        "average reward: PI > SCN on 0 of 1 tasks (the paper: 1 of 1); PI > MLP on 0 of 1 tasks (the paper: 1 of 1)",
-        "final reward: PI > SCN on 1 of 1 tasks (the paper: 1 of 1); PI > MLP on 1 of 1 tasks (the paper: 1 of 1)",
+        "average reward: PI > SCN on 0 of 1 tasks, mean gain +0% (the paper: 1 of 1, +6%); "
+        "PI > MLP on 0 of 1 tasks, mean gain +0% (the paper: 1 of 1, +19%)",
+        "final reward: PI > SCN on 1 of 1 tasks, mean gain +25% (the paper: 1 of 1, +0%); "
+        "PI > MLP on 1 of 1 tasks, mean gain +100% (the paper: 1 of 1, +57%)",
     ]
     assert write_report(runs, tmp_path / "plain")["header"][4] == "final: pi"
 
