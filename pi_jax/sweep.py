@@ -52,6 +52,7 @@ from pi_jax import config as config_lib
 from pi_jax.config import Config, ConfigError, step_count
 from pi_jax.errors import UserError, exit_with_error, first_line
 from pi_jax.run_dir import LOCK_FILE, holder, load_run_config, read_metrics, saved_updates
+from pi_jax.watchdog import STALL_FACTOR, Stalled, Watchdog, file_size, seconds_text
 
 SWEEP_DIR = config_lib.CONFIG_DIR / "sweeps"
 SWEEP_KEYS = ("base", "out", "seeds", "steps", "set", "grid")
@@ -60,7 +61,6 @@ NAMED_FIRST = ("env", "policy", "algorithm")
 STATES = ("pending", "running", "interrupted", "completed", "diverged")
 STALL_MINUTES = 15.0
 """Default `--stall-min`: far above the import and compile before a run's first chunk (1-2 min)."""
-STALL_FACTOR = 20.0
 MAX_STALLS = 3
 
 
@@ -299,66 +299,6 @@ def next_step(cell: Cell, status: CellStatus) -> str | None:
     return None
 
 
-# ----------------------------------------------------------------------------- the watchdog
-
-
-@dataclasses.dataclass
-class Watchdog:
-    """Tells when a training process has stopped making progress.
-
-    Progress is `metrics.csv` growing, which it does after every chunk (a few seconds to a
-    minute). The process has stalled when nothing grew for longer than `limit()`: `floor`
-    seconds, or `factor` times the median gap between its chunks if that is longer. Until the
-    file first grows (imports, compile), the floor alone holds.
-    """
-
-    floor: float
-    size: int
-    """The file's size when last seen (-1: no file)."""
-    last_change: float
-    """When the process started or the file last grew (seconds, a monotonic clock)."""
-    factor: float = STALL_FACTOR
-    gaps: list[float] = dataclasses.field(default_factory=list)
-    _grew: bool = False
-
-    def observe(self, now: float, size: int) -> None:
-        """Records the file's size at time `now`."""
-        if size == self.size:
-            return
-        if self._grew:
-            self.gaps.append(now - self.last_change)
-        self._grew = True
-        self.size, self.last_change = size, now
-
-    def limit(self) -> float:
-        """Seconds without progress that count as a stall."""
-        if not self.gaps:
-            return self.floor
-        median = sorted(self.gaps)[len(self.gaps) // 2]
-        return max(self.floor, self.factor * median)
-
-    def quiet_for(self, now: float) -> float:
-        return now - self.last_change
-
-    def stalled(self, now: float) -> bool:
-        return self.quiet_for(now) > self.limit()
-
-
-class Stalled(Exception):
-    """A training process made no progress for too long and was killed."""
-
-
-def _file_size(path: pathlib.Path) -> int:
-    try:
-        return path.stat().st_size
-    except OSError:
-        return -1
-
-
-def _minutes(seconds: float) -> str:
-    return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.0f} s"
-
-
 # ----------------------------------------------------------------------------- the job
 
 
@@ -452,7 +392,7 @@ class CellJob:
         """Runs `command` to its end; Stalled if `watched` and its metrics stop growing."""
         metrics = self.cell.run_dir / "metrics.csv"
         self._child = subprocess.Popen(command)
-        watchdog = Watchdog(self.stall_seconds, _file_size(metrics), time.monotonic()) if self.stall_seconds else None
+        watchdog = Watchdog(self.stall_seconds, file_size(metrics), time.monotonic()) if self.stall_seconds else None
         try:
             # Polled rather than a blocking wait(): `checkpoint` runs in a signal handler on this
             # thread, and its own wait() would find a blocking one's lock held.
@@ -460,12 +400,13 @@ class CellJob:
                 time.sleep(0.5)
                 if watched and watchdog is not None:
                     now = time.monotonic()
-                    watchdog.observe(now, _file_size(metrics))
+                    watchdog.observe(now, file_size(metrics))
                     if watchdog.stalled(now):
+                        pid = self._child.pid
                         self._kill_child()
                         raise Stalled(
-                            f"no new metrics for {_minutes(watchdog.quiet_for(now))} "
-                            f"(limit {_minutes(watchdog.limit())}); killed the training process (pid {self._child.pid})"
+                            f"no new metrics for {seconds_text(watchdog.quiet_for(now))} "
+                            f"(limit {seconds_text(watchdog.limit())}); killed the training process (pid {pid})"
                         )
             return code
         except KeyboardInterrupt:  # cancelled: let the run save its checkpoint first

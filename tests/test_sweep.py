@@ -21,7 +21,8 @@ from pi_jax import cli
 from pi_jax import config as config_lib
 from pi_jax.config import ConfigError
 from pi_jax.run_dir import exclusive, holder, read_metrics, saved_updates
-from pi_jax.sweep import Watchdog, load_sweep, main
+from pi_jax.sweep import load_sweep, main
+from pi_jax.watchdog import Watchdog
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 

@@ -1,0 +1,74 @@
+"""When a training process has stalled: its metrics file stops growing.
+
+XLA's CPU runtime can hang inside a chunk (the process alive, every thread idle, the main
+thread waiting on a buffer forever). Nothing in the process can notice; its parent can, by
+watching RUN_DIR/metrics.csv, which grows after every chunk. `pi_jax.sweep` kills such a
+process and continues its cell from the last checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+
+STALL_FACTOR = 20.0
+"""A stall is also this many times the median gap between chunks, when that is longer."""
+
+
+@dataclasses.dataclass
+class Watchdog:
+    """Tells when a training process has stopped making progress.
+
+    Progress is `metrics.csv` growing, which it does after every chunk (a few seconds to a
+    minute). The process has stalled when nothing grew for longer than `limit()`: `floor`
+    seconds, or `factor` times the median gap between its chunks if that is longer. Until the
+    file first grows (imports, compile), the floor alone holds.
+    """
+
+    floor: float
+    size: int
+    """The file's size when last seen (-1: no file)."""
+    last_change: float
+    """When the process started or the file last grew (seconds, a monotonic clock)."""
+    factor: float = STALL_FACTOR
+    gaps: list[float] = dataclasses.field(default_factory=list)
+    _grew: bool = False
+
+    def observe(self, now: float, size: int) -> None:
+        """Records the file's size at time `now`."""
+        if size == self.size:
+            return
+        if self._grew:
+            self.gaps.append(now - self.last_change)
+        self._grew = True
+        self.size, self.last_change = size, now
+
+    def limit(self) -> float:
+        """Seconds without progress that count as a stall."""
+        if not self.gaps:
+            return self.floor
+        median = sorted(self.gaps)[len(self.gaps) // 2]
+        return max(self.floor, self.factor * median)
+
+    def quiet_for(self, now: float) -> float:
+        return now - self.last_change
+
+    def stalled(self, now: float) -> bool:
+        return self.quiet_for(now) > self.limit()
+
+
+class Stalled(Exception):
+    """A training process made no progress for too long and was killed."""
+
+
+def file_size(path: pathlib.Path) -> int:
+    """The file's size in bytes; -1 if there is none."""
+    try:
+        return path.stat().st_size
+    except OSError:
+        return -1
+
+
+def seconds_text(seconds: float) -> str:
+    """Seconds as a person reads them: 40 s, 15.0 min."""
+    return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.0f} s"
