@@ -31,6 +31,8 @@ HARMLESS = re.compile(
     rb"E\d{4} [\d:.]+ +\d+ cpu_aot_loader\.cc:\d+\] Loading XLA:CPU AOT result\. "
     rb"Target machine feature \+prefer-no-(gather|scatter) is not +supported on the host machine\.[^\n]*\n"
 )
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2)
+"""What a user or a scheduler sends a run to make it save and stop (pi_jax.terminal.StopRequests)."""
 _LOG_LINE_START = re.compile(rb"E\d{0,4}$|E\d{4} ")
 """A partial line that may become a HARMLESS one is held until its newline."""
 
@@ -58,9 +60,11 @@ def _write_all(fd: int, data: bytes) -> None:
 def main() -> None:
     """The filter process: stdin (the parent's fd 2) to stdout (the parent's original stderr)."""
     # It ends when the parent's end of the pipe closes, not on a signal sent to the whole
-    # process group (Ctrl-C, a scheduler's SIGTERM), so that it outlives the parent's last words.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    # process group or job step (Ctrl-C; a scheduler's SIGTERM; SLURM's USR1/USR2 warning of a
+    # time limit, whose default action would kill it), so that it outlives the parent's last
+    # words: the parent goes on to save a checkpoint and writes to this pipe as it does.
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
     pending = b""
     try:
         while chunk := os.read(0, 1 << 16):

@@ -55,11 +55,14 @@ class StopRequests:
         if self.requested is not None and signum == signal.SIGINT:
             raise KeyboardInterrupt
         self.requested = signal.Signals(signum).name
-        print(
-            f"\npi_jax: {self.requested} received; saving after the current chunk (Ctrl-C again to stop at once)",
-            file=sys.stderr,
-            flush=True,
-        )
+        try:
+            print(
+                f"\npi_jax: {self.requested} received; saving after the current chunk (Ctrl-C again to stop at once)",
+                file=sys.stderr,
+                flush=True,
+            )
+        except OSError:  # stderr gone (a closed terminal or pipe): the request must still stand
+            pass
 
     @contextlib.contextmanager
     def installed(self):

@@ -63,3 +63,23 @@ def test_stderr_is_left_as_it_is_when_the_filter_process_cannot_start():
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=60)
     assert proc.returncode == 0 and proc.stderr == b"still written\n"
+
+
+def test_the_stderr_filter_outlives_every_signal_that_asks_a_run_to_stop():
+    """SLURM sends its USR1/USR2 warning to every process of a job step, the filter included;
+    the run then saves and writes on, so the filter must still be there to pass it on."""
+    import time
+
+    from pi_jax.terminal import StopRequests
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pi_jax.stderr_filter"], stdin=subprocess.PIPE, stdout=subprocess.PIPE
+    )
+    proc.stdin.write(b"before\n")
+    proc.stdin.flush()
+    assert proc.stdout.readline() == b"before\n"  # running, its handlers set
+    for signum in StopRequests.SIGNALS:
+        proc.send_signal(signum)
+    time.sleep(0.2)
+    out, _ = proc.communicate(b"after the signals\n", timeout=60)
+    assert (proc.returncode, out) == (0, b"after the signals\n")

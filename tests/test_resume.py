@@ -141,7 +141,10 @@ def test_nan_stops_training_and_keeps_the_last_good_checkpoint(tiny_config, tmp_
     assert pi_jax.load_policy(run_dir).step == 2
 
 
-def test_sigterm_saves_and_the_cli_resumes(tmp_path):
+@pytest.mark.parametrize("signum", ["SIGTERM", "SIGUSR2"])
+def test_a_stop_signal_to_the_whole_process_group_saves_and_the_cli_resumes(tmp_path, signum):
+    """As Ctrl-C, `kill` or SLURM's time-limit warning (USR2 to every process of the job step)
+    do: the run and its stderr filter process both get the signal; the run saves and says so."""
     import os
     import signal
     import subprocess
@@ -162,17 +165,23 @@ def test_sigterm_saves_and_the_cli_resumes(tmp_path):
         "total_steps=64000",
     ]
     proc = subprocess.Popen(
-        cmd, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env={**os.environ}
+        cmd,
+        cwd=root,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env={**os.environ},
+        start_new_session=True,
     )
     metrics = run_dir / "metrics.csv"
     deadline = time.time() + 300
     while time.time() < deadline and (not metrics.exists() or len(metrics.read_text().splitlines()) < 3):
         assert proc.poll() is None, proc.stdout.read()
         time.sleep(0.5)
-    proc.send_signal(signal.SIGTERM)
+    os.killpg(proc.pid, getattr(signal, signum))
     out, _ = proc.communicate(timeout=300)
     assert proc.returncode == 0, out
-    assert "SIGTERM received" in out and f"Resume with: python train.py --resume {run_dir}" in out
+    assert f"{signum} received" in out and f"Resume with: python train.py --resume {run_dir}" in out
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["status"] == "interrupted"
     stopped_at = summary["latest_checkpoint"]
