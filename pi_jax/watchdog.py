@@ -21,26 +21,31 @@ class Watchdog:
 
     Progress is `metrics.csv` growing, which it does after every chunk (a few seconds to a
     minute). The process has stalled when nothing grew for longer than `limit()`: `floor`
-    seconds, or `factor` times the median gap between its chunks if that is longer. Until the
-    file first grows (imports, compile), the floor alone holds.
+    seconds, or `factor` times the median gap between its chunks if that is longer. Until one
+    gap between two chunks has been seen, the floor alone holds.
+
+    The gap that ends at the file's second change is not counted: a new run writes the header
+    (a resumed one drops the rows after its checkpoint) before it compiles, so that gap holds
+    the compile (a minute or two), not a chunk.
     """
 
     floor: float
     size: int
     """The file's size when last seen (-1: no file)."""
     last_change: float
-    """When the process started or the file last grew (seconds, a monotonic clock)."""
+    """When the process started or the file last changed (seconds, a monotonic clock)."""
     factor: float = STALL_FACTOR
     gaps: list[float] = dataclasses.field(default_factory=list)
-    _grew: bool = False
+    """Seconds between the file's changes, from its second change to its third on."""
+    changes: int = 0
 
     def observe(self, now: float, size: int) -> None:
         """Records the file's size at time `now`."""
         if size == self.size:
             return
-        if self._grew:
+        if self.changes >= 2:
             self.gaps.append(now - self.last_change)
-        self._grew = True
+        self.changes += 1
         self.size, self.last_change = size, now
 
     def limit(self) -> float:

@@ -143,14 +143,25 @@ def test_until_the_first_chunk_the_watchdog_allows_the_floor_alone():
 
 
 def test_the_watchdog_allows_twenty_times_the_median_gap_between_chunks_when_that_is_longer():
-    watchdog = Watchdog(floor=60.0, size=0, last_change=0.0)
-    for i, t in enumerate([100.0, 110.0, 120.0, 200.0], start=1):  # compile, then gaps of 10, 10, 80 s
+    watchdog = Watchdog(floor=60.0, size=-1, last_change=0.0)
+    # the header, the first chunk after a 99.5 s compile, then gaps of 10, 10 and 80 s
+    for i, t in enumerate([0.5, 100.0, 110.0, 120.0, 200.0]):
         watchdog.observe(t, 100 * i)
-    assert watchdog.gaps == [10.0, 10.0, 80.0]
+    assert watchdog.gaps == [10.0, 10.0, 80.0]  # not the compile
     assert watchdog.limit() == 200.0  # 20 x the median (10 s), above the floor
     watchdog.observe(399.0, 400)  # no growth: the clock runs on from the last chunk
     assert not watchdog.stalled(399.0) and watchdog.stalled(400.5)
     assert watchdog.quiet_for(400.5) == 200.5
+
+
+def test_the_compile_after_the_header_does_not_raise_the_limit():
+    """A run frozen after its first chunk is a stall after `floor` seconds, however long it
+    took to compile."""
+    watchdog = Watchdog(floor=30.0, size=-1, last_change=0.0)
+    watchdog.observe(1.0, 200)  # the header
+    watchdog.observe(91.0, 600)  # the first chunk, after a 90 s compile
+    assert watchdog.limit() == 30.0
+    assert watchdog.stalled(121.5)
 
 
 def test_a_growing_file_never_stalls():
