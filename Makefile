@@ -20,7 +20,7 @@ train: setup
 	$(BIN)/python train.py --env hopper --policy pi --seeds 5
 
 test: setup
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --durations=10
 
 # The edit loop: every test that neither compiles MJX nor starts a subprocess (seconds).
 test-fast: setup
