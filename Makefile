@@ -39,7 +39,7 @@ results: setup
 	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme README.md
 	$(BIN)/python -m pi_jax.report results/table1/hopper-pi results/table1/hopper-mlp results/acktr/* \
 		--out docs/acktr --readme README.md
-	$(if $(ABLATIONS),$(BIN)/python -m pi_jax.report results/table1/hopper-pi $(ABLATIONS) \
+	$(if $(ABLATIONS),$(BIN)/python -m pi_jax.report results/table1/hopper-pi results/table1/walker2d-pi $(ABLATIONS) \
 		--out docs/ablations --readme README.md)
 
 # Re-resolve the lock from pyproject.toml's ranges (the latest versions they allow,
