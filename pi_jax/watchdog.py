@@ -36,7 +36,7 @@ class Watchdog:
     """When the process started or the file last changed (seconds, a monotonic clock)."""
     factor: float = STALL_FACTOR
     gaps: list[float] = dataclasses.field(default_factory=list)
-    """Seconds between the file's changes, from its second change to its third on."""
+    """Seconds between consecutive changes of the file, the first of them ending at its third change."""
     changes: int = 0
 
     def observe(self, now: float, size: int) -> None:
