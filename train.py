@@ -2,7 +2,7 @@
 
 import sys
 
-from pi_jax.cli import main
+from pi_jax.train import main
 
 if __name__ == "__main__":
     sys.exit(main())

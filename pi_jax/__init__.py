@@ -28,7 +28,7 @@ if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
     # MuJoCo picks its OpenGL backend once, when it is first imported (brax imports it): EGL
     # renders offscreen without a display (pi_jax.render); its default, GLFW, needs one.
     _os.environ["MUJOCO_GL"] = "egl"
-# One CPU device per core, so that the seeds train on all cores (pi_jax.devices).
+# One CPU device per core, so that the seeds train on all cores (pi_jax.run.devices).
 # XLA_FLAGS=--xla_force_host_platform_device_count=1 keeps everything on one core.
 _CORES = len(_os.sched_getaffinity(0)) if hasattr(_os, "sched_getaffinity") else (_os.cpu_count() or 1)
 _add_xla_flag("xla_force_host_platform_device_count", str(_CORES))
@@ -40,7 +40,7 @@ def __getattr__(name):
     # `pi_jax.load_policy` without importing jax for `import pi_jax` alone (the CLI
     # checks its input before jax is imported).
     if name == "load_policy":
-        from pi_jax.policy import load_policy
+        from pi_jax.evaluation.policy import load_policy
 
         return load_policy
     raise AttributeError(f"module 'pi_jax' has no attribute {name!r}")

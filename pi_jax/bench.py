@@ -1,11 +1,11 @@
 """Throughput benchmark: `python -m pi_jax.bench [--env hopper] [--policy pi] [--seeds 5] [--updates N]`.
 
 Measures, in one run on one machine:
-  1. physics-only throughput of the trainer's own environment layer (`pi_jax.envs.Env`, with
+  1. physics-only throughput of the trainer's own environment layer (`pi_jax.tasks.envs.Env`, with
      the config's solver setting), random actions in [-1, 1], inside one compiled `lax.scan`:
      all seeds x envs in one vmapped batch, and the same total envs split into groups that run
      one after another (`lax.map`), on one device and split over the devices the trainer uses
-     (one CPU device per core, `pi_jax.devices`), to find the best layout on this machine;
+     (one CPU device per core, `pi_jax.run.devices`), to find the best layout on this machine;
   2. the trainer's throughput (env steps per second, all seeds, compile excluded), and the
      seconds of one update's acting and learning phases timed apart;
   3. the trainer's compile time;
@@ -45,13 +45,13 @@ def physics_throughput(env, groups: int, group_size: int, steps: int, num_device
     """Env steps per second of `groups` x `group_size` envs, random actions.
 
     The groups are split over `num_devices` devices as the trainer splits seeds
-    (`pi_jax.devices.split_seeds`, padding included); on each device its groups
+    (`pi_jax.run.devices.split_seeds`, padding included); on each device its groups
     run one after another (`lax.map`), each group one vmapped batch.
     """
     import jax
     import jax.numpy as jnp
 
-    from pi_jax.devices import split_seeds
+    from pi_jax.run.devices import split_seeds
 
     keys = jax.random.split(jax.random.PRNGKey(0), groups * group_size).reshape(groups, group_size, -1)
     state = jax.jit(jax.vmap(jax.vmap(env.reset)))(keys)
@@ -77,7 +77,7 @@ def trainer_throughput(config, updates: int) -> dict:
     import jax.numpy as jnp
 
     from pi_jax.config import as_run
-    from pi_jax.experiment import build_program, seed_keys
+    from pi_jax.run.experiment import build_program, seed_keys
 
     config = as_run(config.replace(updates_per_chunk=updates))
     program = build_program(config)
@@ -100,7 +100,7 @@ def trainer_throughput(config, updates: int) -> dict:
 def update_phases(program, state) -> tuple[float, float]:
     """Seconds of one update's two phases, all seeds, split over devices as the trainer does:
     acting (`collect_seeds`) and learning (`learn_seeds`)."""
-    from pi_jax.devices import split_seeds
+    from pi_jax.run.devices import split_seeds
 
     trainer, seeds = program.trainer, program.trainer.config.seeds
     collect = split_seeds(trainer.collect_seeds, seeds, program.devices, donate=False)
@@ -150,9 +150,9 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as error:
         exit_with_error(parser, error)
 
-    from pi_jax.devices import seed_devices
-    from pi_jax.envs import Env
-    from pi_jax.resources import peak_memory_mb
+    from pi_jax.run.devices import seed_devices
+    from pi_jax.run.resources import peak_memory_mb
+    from pi_jax.tasks.envs import Env
 
     env = Env.from_config(config)
     total = config.seeds * config.num_envs

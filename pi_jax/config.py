@@ -34,7 +34,7 @@ PAPER_TASKS = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid", "reacher"
 """The seven tasks of the paper's Table 1, its main ones first: the row order of reports."""
 POLICIES = ("pi", "mlp", "scn", "linear", "nonlinear", "lstm")
 ALGORITHMS = ("ppo", "acktr")
-"""`ppo` (pi_jax.ppo: clipped surrogate, Adam, epochs of minibatches) or `acktr` (pi_jax.acktr:
+"""`ppo` (pi_jax.learners.ppo: clipped surrogate, Adam, epochs of minibatches) or `acktr` (pi_jax.learners.acktr:
 one K-FAC natural-gradient step per rollout, in a trust region)."""
 POLICY_BRANCHES: dict[str, tuple[str, ...]] = {
     "pi": ("linear", "nonlinear", "lstm"),

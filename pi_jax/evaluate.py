@@ -38,8 +38,8 @@ def play_episodes(env, module, config, tree, weights, key, episodes: int, determ
     import jax
     import jax.numpy as jnp
 
-    from pi_jax.acting import normalize_observations, policy_mean, step_envs, weighted_mean
-    from pi_jax.onpolicy.gaussian import gaussian
+    from pi_jax.learners.acting import normalize_observations, policy_mean, step_envs, weighted_mean
+    from pi_jax.learners.onpolicy.gaussian import gaussian
 
     reset_key, act_key = jax.random.split(key)
     state = jax.vmap(env.reset)(jax.random.split(reset_key, episodes))
@@ -67,8 +67,8 @@ def build_evaluator(config, action_size: int, episodes: int, deterministic: bool
     """jit(vmap over seeds) of `episode_returns`: (tree [S], weights, keys [S]) -> [S, episodes]."""
     import jax
 
-    from pi_jax.envs import Env
-    from pi_jax.networks import make_policy
+    from pi_jax.models.networks import make_policy
+    from pi_jax.tasks.envs import Env
 
     env = Env.from_config(config)
     module = make_policy(config, action_size)
@@ -88,7 +88,7 @@ def evaluate(
     import jax
     import numpy as np
 
-    from pi_jax.policy import branch_choices, branch_weights, check_branch, check_seed, load_seeds
+    from pi_jax.evaluation.policy import branch_choices, branch_weights, check_branch, check_seed, load_seeds
 
     config, step, tree = load_seeds(run_dir, step)
     check_branch(config.policy, branch)
@@ -161,8 +161,8 @@ def main(argv: list[str] | None = None) -> int:
         report = evaluate(args.run_dir, args.episodes, args.branch, args.seed, args.deterministic, args.step)
     except UserError as error:
         exit_with_error(parser, error)
-    from pi_jax.policy import locate
-    from pi_jax.run_dir import write_atomic
+    from pi_jax.evaluation.policy import locate
+    from pi_jax.run.directory import write_atomic
 
     run_dir, _ = locate(args.run_dir, None)
     write_atomic(run_dir / "eval.json", json.dumps(report, indent=2) + "\n")

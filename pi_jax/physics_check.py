@@ -121,7 +121,7 @@ def compare(task: str, ls_iterations: list[int], steps: int = 200, seed: int = 0
     import jax
     import jax.numpy as jnp
 
-    from pi_jax.envs import Env
+    from pi_jax.tasks.envs import Env
 
     env = Env(task, "mjx")
     brax_env = env.brax_env

@@ -29,17 +29,17 @@ def untrained_returns(task: str, episodes: int, seeds: int, policy: str = "mlp")
     import jax.numpy as jnp
     import numpy as np
 
-    from pi_jax import quiet  # noqa: F401  (before brax: drops known, harmless messages)
+    from pi_jax.console import quiet  # noqa: F401  (before brax: drops known, harmless messages)
 
     # isort: split
     from brax.training.acme import running_statistics, specs
 
     from pi_jax import config as config_lib
-    from pi_jax.envs import Env
     from pi_jax.evaluate import build_evaluator
-    from pi_jax.experiment import seed_keys
-    from pi_jax.onpolicy.trainer import OnPolicyTrainer
-    from pi_jax.policy import branch_weights
+    from pi_jax.evaluation.policy import branch_weights
+    from pi_jax.learners.onpolicy.trainer import OnPolicyTrainer
+    from pi_jax.run.experiment import seed_keys
+    from pi_jax.tasks.envs import Env
 
     config = config_lib.as_run(config_lib.load("paper").replace(env=task, policy=policy, seeds=seeds))
     trainer = OnPolicyTrainer(config, Env.from_config(config))  # init_params only: no learner needed

@@ -94,10 +94,10 @@ def play(run_dir, seed: int, step: int | None, branches, episodes: int, determin
     """(config, env, checkpoint update, [Episodes per branch]): one compiled rollout, reused per branch."""
     import jax
 
-    from pi_jax.envs import Env
     from pi_jax.evaluate import play_episodes
-    from pi_jax.networks import make_policy
-    from pi_jax.policy import branch_weights, check_branch, check_seed, load_seeds
+    from pi_jax.evaluation.policy import branch_weights, check_branch, check_seed, load_seeds
+    from pi_jax.models.networks import make_policy
+    from pi_jax.tasks.envs import Env
 
     config, step, tree = load_seeds(run_dir, step)
     check_seed(config, seed)
@@ -241,8 +241,8 @@ def render(
     check_output(out)
     if out.suffix != ".html":
         check_opengl()
-    from pi_jax.policy import check_branch, check_seed, locate
-    from pi_jax.run_dir import load_run_config
+    from pi_jax.evaluation.policy import check_branch, check_seed, locate
+    from pi_jax.run.directory import load_run_config
 
     config = load_run_config(locate(run_dir, step)[0])  # the cheap checks, before any compile
     check_seed(config, seed)

@@ -9,8 +9,8 @@ seeds as a band, or with `--band iqm` the IQM over seeds and its 95% bootstrap C
 DIR/table1.md and DIR/table1.csv (rows: tasks; columns: average and final reward
 per policy, mean +- std over seeds), DIR/aggregate.md and DIR/aggregate.png (normalised
 scores across tasks: IQM, mean and P(PI > rival) with stratified-bootstrap CIs;
-pi_jax.aggregate_report), DIR/evaluation.md where runs have an eval.json (each run's
-evaluation, branch by branch; pi_jax.evaluation_report), and prints the tables and any notes.
+pi_jax.analysis.aggregate_report), DIR/evaluation.md where runs have an eval.json (each run's
+evaluation, branch by branch; pi_jax.analysis.evaluation_report), and prints the tables and any notes.
 `--paper` adds the paper's Table-1 value after each of ours (pi_jax/data/paper_table1.csv:
 a column of its own in the CSV, in parentheses in the markdown)
 and counts, metric by metric, the tasks on which PI beats SCN and MLP in both.
@@ -18,7 +18,7 @@ In the markdown table, PI's value is in bold where it beats every other policy s
 Runs of one policy whose configs differ (an ablation) are labelled by the keys they change,
 "pi[lstm_layers=2]" (`with_variant_labels`).
 `--readme FILE` copies the new table1.md and aggregate.md into FILE's generated blocks
-(pi_jax.generated_blocks), so that a document's results are always the report's.
+(pi_jax.analysis.generated_blocks), so that a document's results are always the report's.
 
 A seed's learning curve is its `episode_return` column of metrics.csv against
 `env_steps`, carried forward over updates in which no episode finished (so that
@@ -40,14 +40,14 @@ from typing import Any
 
 import numpy as np
 
-from pi_jax import aggregate, generated_blocks
-from pi_jax.aggregate_report import write_aggregates
+from pi_jax.analysis import aggregate, generated_blocks
+from pi_jax.analysis.aggregate_report import write_aggregates
+from pi_jax.analysis.evaluation_report import write_evaluation
+from pi_jax.analysis.markdown import table_lines
 from pi_jax.config import PAPER_TASKS, POLICIES, Config, ConfigError, as_run, step_count
 from pi_jax.errors import UserError, exit_with_error
-from pi_jax.evaluation_report import write_evaluation
-from pi_jax.markdown import table_lines
 from pi_jax.random_scores import RANDOM_SCORES
-from pi_jax.run_dir import load_run_config, read_metrics
+from pi_jax.run.directory import load_run_config, read_metrics
 
 POLICY_COLOURS = {
     "pi": "tab:red",
@@ -493,7 +493,7 @@ def write_report(
     random_scores: str | pathlib.Path = RANDOM_SCORES,
 ) -> dict[str, Any]:
     """Writes learning_curves.png, table1.md, table1.csv and (where the runs allow, see
-    pi_jax.aggregate_report) aggregate.md and aggregate.png, and evaluation.md (where a run has
+    pi_jax.analysis.aggregate_report) aggregate.md and aggregate.png, and evaluation.md (where a run has
     an eval.json) to `out_dir`; returns paths, table,
     aggregates and notes (`claims`: PI against SCN and MLP, task by task, beside the paper's
     with `paper`). `smooth`: the curves' smoothing window in env steps (None: `default_window`;
@@ -547,7 +547,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--readme",
         metavar="FILE",
-        help="also copy the new tables into FILE's '<!-- generated from OUT/... -->' blocks (pi_jax.generated_blocks)",
+        help="also copy the new tables into FILE's '<!-- generated from OUT/... -->' blocks",
     )
     parser.add_argument(
         "--smooth",

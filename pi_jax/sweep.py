@@ -51,8 +51,8 @@ import yaml
 from pi_jax import config as config_lib
 from pi_jax.config import Config, ConfigError, step_count
 from pi_jax.errors import UserError, exit_with_error, first_line
-from pi_jax.run_dir import LOCK_FILE, holder, load_run_config, read_metrics, saved_updates
-from pi_jax.watchdog import STALL_FACTOR, Stalled, Watchdog, file_size, seconds_text
+from pi_jax.run.directory import LOCK_FILE, holder, load_run_config, read_metrics, saved_updates
+from pi_jax.run.watchdog import STALL_FACTOR, Stalled, Watchdog, file_size, seconds_text
 
 SWEEP_DIR = config_lib.CONFIG_DIR / "sweeps"
 SWEEP_KEYS = ("base", "out", "seeds", "steps", "set", "grid")
@@ -276,7 +276,7 @@ def check_config(cell: Cell) -> None:
     """ConfigError if the cell's directory holds a run of another config."""
     if not (cell.run_dir / "config.yaml").is_file():
         return
-    from pi_jax.cli import first_conflict  # the rule of train.py --resume: only total_steps may change
+    from pi_jax.train import first_conflict  # the rule of train.py --resume: only total_steps may change
 
     saved = load_run_config(cell.run_dir)
     key = first_conflict(saved, cell.config, config_lib.FIELDS)
@@ -302,8 +302,8 @@ def next_step(cell: Cell, status: CellStatus) -> str | None:
 # ----------------------------------------------------------------------------- the job
 
 
-PYTHON_TRAIN = [sys.executable, "-m", "pi_jax.cli"]
-"""`python train.py` (train.py is a two-line wrapper of pi_jax.cli) from any directory."""
+PYTHON_TRAIN = [sys.executable, "-m", "pi_jax.train"]
+"""`python train.py` (train.py is a two-line wrapper of pi_jax.train) from any directory."""
 PYTHON_EVALUATE = [sys.executable, "-m", "pi_jax.evaluate"]
 
 

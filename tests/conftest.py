@@ -53,7 +53,7 @@ def tiny_config():
 @pytest.fixture(scope="session")
 def tiny_run(tiny_config, tmp_path_factory):
     """One 2-seed run of the tiny config: (run_dir, final state, summary)."""
-    from pi_jax.experiment import train
+    from pi_jax.run.experiment import train
 
     run_dir = tmp_path_factory.mktemp("tiny_run") / "run"
     state, summary = train(tiny_config, run_dir, progress=False)
@@ -63,7 +63,7 @@ def tiny_run(tiny_config, tmp_path_factory):
 @pytest.fixture(scope="session")
 def resumed_run(tiny_config, tmp_path_factory):
     """The tiny run stopped after 2 of its 4 updates, then resumed to the end."""
-    from pi_jax.experiment import train
+    from pi_jax.run.experiment import train
 
     run_dir = tmp_path_factory.mktemp("resumed") / "run"
     _, stopped = train(tiny_config, run_dir, progress=False, stop_after_updates=2)

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from pi_jax import config as config_lib
-from pi_jax.acktr import curvature, kfac
 from pi_jax.config import POLICIES
-from pi_jax.envs import Env
-from pi_jax.lstm import GATES
-from pi_jax.onpolicy.rollout import SequenceBatch
+from pi_jax.learners.acktr import curvature, kfac
+from pi_jax.learners.onpolicy.rollout import SequenceBatch
+from pi_jax.models.lstm import GATES
+from pi_jax.tasks.envs import Env
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +24,7 @@ def acktr_config(policy, **changes):
 
 
 def trainer_of(config, env):
-    from pi_jax.acktr.trainer import ACKTRTrainer
+    from pi_jax.learners.acktr.trainer import ACKTRTrainer
 
     return ACKTRTrainer(config, env)
 
@@ -96,7 +96,7 @@ def test_the_recorded_statistics_reproduce_every_blocks_gradient(policy, env):
 def acktr_tiny_run(tmp_path_factory):
     """The tiny config trained with ACKTR: 5 seeds (3 per device on 2 cores, where a vmapped
     ACKTR update used to hang; docs/acktr.md), in one go."""
-    from pi_jax.experiment import train
+    from pi_jax.run.experiment import train
 
     config = acktr_config("pi", seeds=5)
     run_dir = tmp_path_factory.mktemp("acktr") / "run"
@@ -106,7 +106,7 @@ def acktr_tiny_run(tmp_path_factory):
 
 @pytest.mark.slow
 def test_a_seed_trained_with_others_equals_the_seed_trained_alone(acktr_tiny_run):
-    from pi_jax.experiment import build_program, seed_keys
+    from pi_jax.run.experiment import build_program, seed_keys
 
     config, _, together, summary = acktr_tiny_run
     assert summary["status"] == "completed"
@@ -124,7 +124,7 @@ def test_a_seed_trained_with_others_equals_the_seed_trained_alone(acktr_tiny_run
 def test_interrupt_and_resume_equals_one_go_bitwise(acktr_tiny_run, tmp_path):
     from conftest import assert_same_bits
 
-    from pi_jax.experiment import train
+    from pi_jax.run.experiment import train
 
     config, one_go_dir, one_go, _ = acktr_tiny_run
     _, stopped = train(config, tmp_path / "run", progress=False, stop_after_updates=2)
@@ -140,7 +140,7 @@ def test_interrupt_and_resume_equals_one_go_bitwise(acktr_tiny_run, tmp_path):
 @pytest.mark.parametrize("policy", ["pi", "mlp"])
 def test_acktr_learns_inverted_pendulum(policy, tmp_path):
     """An untrained policy keeps the pole up for about 5 steps; ACKTR must do far better."""
-    from pi_jax.experiment import train
+    from pi_jax.run.experiment import train
 
     config = config_lib.load("acktr").replace(
         env="inverted_pendulum", policy=policy, seeds=1, total_steps=100_000, num_envs=16, updates_per_chunk=10

@@ -1,9 +1,9 @@
-"""rliable's estimators (pi_jax.aggregate) on worked examples and cases with a known answer."""
+"""rliable's estimators (pi_jax.analysis.aggregate) on worked examples and cases with a known answer."""
 
 import numpy as np
 import pytest
 
-from pi_jax import aggregate
+from pi_jax.analysis import aggregate
 
 # 5 runs x 3 tasks of two policies. The reference values were computed from these matrices with
 # rliable 1.2.0 itself (metrics.aggregate_iqm, aggregate_mean, aggregate_median,

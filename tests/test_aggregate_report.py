@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from pi_jax.aggregate_report import normalise, paper_best, score_matrices, write_aggregates
+from pi_jax.analysis.aggregate_report import normalise, paper_best, score_matrices, write_aggregates
 from pi_jax.random_scores import read_random_scores, write_random_scores
 from pi_jax.report import POLICY_COLOURS, RunCurves, paper_table, write_report
 

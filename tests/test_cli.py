@@ -12,7 +12,7 @@ import pytest
 import yaml
 from conftest import error_line
 
-from pi_jax.cli import main
+from pi_jax.train import main
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -39,7 +39,7 @@ def test_bad_input_exits_2_with_one_line(argv, message, capsys):
     "text, steps", [("3e6", 3_000_000), ("2_000_000", 2_000_000), ("2000000", 2_000_000), ("2.5e3", 2500)]
 )
 def test_steps_are_read_as_people_write_them(text, steps):
-    from pi_jax.cli import build_parser, config_from_args
+    from pi_jax.train import build_parser, config_from_args
 
     assert config_from_args(build_parser().parse_args(["--steps", text])).total_steps == steps
 
@@ -80,7 +80,7 @@ def test_tiny_run_writes_config_metrics_summary_and_tensorboard(tiny_config, tmp
         env={**os.environ},
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
-    # mujoco-mjx's probe for Warp and XLA's AOT-loader feature check are silenced (pi_jax.quiet).
+    # mujoco-mjx's probe for Warp and XLA's AOT-loader feature check are silenced (pi_jax.console.quiet).
     assert "Failed to import" not in proc.stdout + proc.stderr
     assert "cpu_aot_loader" not in proc.stderr
 
@@ -116,7 +116,7 @@ def test_tiny_run_writes_config_metrics_summary_and_tensorboard(tiny_config, tmp
 
 
 def test_algo_acktr_starts_from_its_preset_unless_a_config_is_given():
-    from pi_jax.cli import build_parser, config_from_args
+    from pi_jax.train import build_parser, config_from_args
 
     acktr = config_from_args(build_parser().parse_args(["--algo", "acktr"]))
     assert (acktr.algorithm, acktr.learning_rate, acktr.entropy_coef) == ("acktr", 0.25, 0.01)

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pi_jax.devices import seed_devices, split_seeds
+from pi_jax.run.devices import seed_devices, split_seeds
 
 
 def per_seed_program(states, offset):

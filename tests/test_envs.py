@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pi_jax.config import TASKS
-from pi_jax.envs import Env
+from pi_jax.tasks.envs import Env
 
 pytestmark = pytest.mark.slow  # builds and steps MJX tasks
 
@@ -60,7 +60,7 @@ def test_time_limit_truncates_resets_and_keeps_the_final_observation():
 
 def test_swimmer_steps_through_brax_fluid_forces():
     # brax 0.14.2's fluid model calls jnp.clip(a_min=...), a TypeError on jax 0.10 without
-    # pi_jax.envs' shim; the swimmer moves through water, so its forces must be finite
+    # pi_jax.tasks.envs' shim; the swimmer moves through water, so its forces must be finite
     env = Env("swimmer")
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     state, info = jax.jit(env.step)(state, jnp.ones(env.action_size))

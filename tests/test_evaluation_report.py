@@ -3,7 +3,7 @@
 import json
 from types import SimpleNamespace
 
-from pi_jax.evaluation_report import write_evaluation
+from pi_jax.analysis.evaluation_report import write_evaluation
 
 
 def evaluated_run(tmp_path, name, policy, branches, deterministic=True):

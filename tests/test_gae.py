@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from pi_jax.onpolicy.gae import compute_gae
+from pi_jax.learners.onpolicy.gae import compute_gae
 
 
 def reference_gae(rewards, values, next_values, terminated, truncated, gamma, lam):

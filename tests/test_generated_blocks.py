@@ -4,7 +4,7 @@ import pathlib
 
 import pytest
 
-from pi_jax import generated_blocks
+from pi_jax.analysis import generated_blocks
 from pi_jax.errors import UserError
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent

@@ -1,4 +1,4 @@
-"""K-FAC (pi_jax.acktr.kfac) against dense linear algebra: for a linear Gaussian policy its one
+"""K-FAC (pi_jax.learners.acktr.kfac) against dense linear algebra: for a linear Gaussian policy its one
 block is the exact Fisher, so its step is the exact (damped) natural gradient."""
 
 import flax.linen as nn
@@ -7,8 +7,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pi_jax.acktr import kfac
-from pi_jax.onpolicy.gaussian import gaussian
+from pi_jax.learners.acktr import kfac
+from pi_jax.learners.onpolicy.gaussian import gaussian
+from pi_jax.models import taps
 
 OBS, ACTIONS, SAMPLES = 3, 2, 40_000
 LOG_STD = jnp.array([-0.5, 0.3])
@@ -35,12 +36,12 @@ def dense_natural_gradient(factors, grad, damping):
 def recorded_factors(module, params, x, key):
     """The factors K-FAC records: the Fisher loss of actions sampled from the policy itself."""
     prefix = ("policy", "params")
-    with kfac.recording(prefix) as record:
+    with taps.recording(prefix) as record:
         module.apply(params["policy"], x)
     plan = kfac.blocks(params, list(record.inputs))
 
     def fisher_loss(perturbations):
-        with kfac.recording(prefix, perturbations) as record:
+        with taps.recording(prefix, perturbations) as record:
             mean = module.apply(params["policy"], x)
         dist = gaussian(mean, LOG_STD)
         sampled = jax.lax.stop_gradient(dist.sample(key))
@@ -117,5 +118,5 @@ def test_momentum_accumulates_and_the_factors_average(linear_policy):
 def test_a_layer_applied_twice_is_refused():
     module = nn.Dense(2)
     params = module.init(jax.random.PRNGKey(0), jnp.zeros(3))
-    with pytest.raises(ValueError, match="applied twice"), kfac.recording():
+    with pytest.raises(ValueError, match="applied twice"), taps.recording():
         module.apply(params, module.apply(params, jnp.ones((1, 3)))[:, :2].repeat(2, axis=1)[:, :3])

@@ -17,8 +17,8 @@ pytestmark = pytest.mark.slow  # trains the tiny config
 
 @pytest.mark.parametrize("policy_branch", ["all", "linear", "nonlinear", "lstm"])
 def test_load_policy_acts_like_the_trained_network(tiny_run, policy_branch):
-    from pi_jax.acting import normalize_observations, weighted_mean
-    from pi_jax.policy import branch_weights
+    from pi_jax.evaluation.policy import branch_weights
+    from pi_jax.learners.acting import normalize_observations, weighted_mean
 
     run_dir, state, _ = tiny_run
     policy = pi_jax.load_policy(run_dir, seed=2, branch=policy_branch)
@@ -81,9 +81,9 @@ def test_load_policy_bad_requests(tiny_run, kwargs, message):
 @pytest.mark.parametrize("policy_name", ["mlp", "scn", "linear", "nonlinear", "lstm"])
 def test_save_then_load_gives_the_same_actions_for_every_policy(tiny_config, tmp_path, policy_name):
     """(`pi` is covered above on a trained run.) Perturbed params and stats, saved and loaded."""
-    from pi_jax import checkpoints
-    from pi_jax.acting import normalize_observations
-    from pi_jax.experiment import build_program, seed_keys
+    from pi_jax.learners.acting import normalize_observations
+    from pi_jax.run import checkpoints
+    from pi_jax.run.experiment import build_program, seed_keys
 
     config = tiny_config.replace(policy=policy_name)
     program = build_program(config)

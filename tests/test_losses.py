@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from pi_jax import config as config_lib
-from pi_jax.onpolicy.gaussian import gaussian
-from pi_jax.onpolicy.rollout import SequenceBatch
-from pi_jax.ppo.losses import ppo_loss
+from pi_jax.learners.onpolicy.gaussian import gaussian
+from pi_jax.learners.onpolicy.rollout import SequenceBatch
+from pi_jax.learners.ppo.losses import ppo_loss
 
 LOG_2PI = math.log(2 * math.pi)
 

@@ -1,12 +1,12 @@
-"""The C++ CPU kernel of the LSTM's loops (pi_jax/csrc/lstm_cpu.cc) against the XLA loops it replaces."""
+"""The C++ CPU kernel of the LSTM's loops (pi_jax/models/csrc/lstm_cpu.cc) against the XLA loops it replaces."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pi_jax import lstm, lstm_kernel
 from pi_jax.config import ConfigError
+from pi_jax.models import lstm, lstm_kernel
 
 pytestmark = [
     pytest.mark.slow,  # builds the kernel with g++ and compiles programs around it

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pi_jax.config import POLICIES, Config
-from pi_jax.networks import POLICY_BRANCHES, make_policy, make_value, param_count
+from pi_jax.models.networks import POLICY_BRANCHES, make_policy, make_value, param_count
 
 OBS, ACT, T, B = 11, 3, 6, 4
 
@@ -120,10 +120,10 @@ def test_stepping_one_at_a_time_equals_the_whole_sequence():
 @pytest.mark.parametrize("loops", ["auto", "xla"])
 @pytest.mark.parametrize("layers", [1, 2])
 def test_fused_lstm_equals_the_scanned_cell_in_outputs_and_gradients(layers, loops, monkeypatch, request):
-    """The hand-written backward pass (pi_jax.lstm) against JAX's autodiff of nn.OptimizedLSTMCell,
+    """The hand-written backward pass (pi_jax.models.lstm) against JAX's autodiff of nn.OptimizedLSTMCell,
     with the LSTM's loops in the CPU kernel where there is one ("auto") and as XLA loops."""
-    from pi_jax import lstm_kernel
-    from pi_jax.networks import BranchPolicy
+    from pi_jax.models import lstm_kernel
+    from pi_jax.models.networks import BranchPolicy
 
     monkeypatch.setenv("PI_JAX_LSTM_KERNEL", loops)
     lstm_kernel.forget_choice()

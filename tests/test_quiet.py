@@ -3,8 +3,8 @@
 import subprocess
 import sys
 
-from pi_jax.quiet import without_warp_probe
-from pi_jax.stderr_filter import split_output
+from pi_jax.console.quiet import without_warp_probe
+from pi_jax.console.stderr_filter import split_output
 
 AOT_LINE = (
     b"E1216 07:47:06.455520    5172 cpu_aot_loader.cc:195] Loading XLA:CPU AOT result. Target machine "
@@ -42,7 +42,7 @@ def test_stderr_filter_holds_a_partial_log_line_and_passes_a_progress_bar_on_at_
 def test_stderr_filter_in_a_real_process_keeps_the_last_words_of_an_abort():
     code = (
         "import os\n"
-        "from pi_jax import stderr_filter\n"
+        "from pi_jax.console import stderr_filter\n"
         "stderr_filter.install()\n"
         f"os.write(2, {AOT_LINE!r})\n"
         "os.write(2, b'kept before the abort\\n')\n"
@@ -57,7 +57,7 @@ def test_stderr_is_left_as_it_is_when_the_filter_process_cannot_start():
     code = (
         "import os, sys\n"
         "sys.executable = ''\n"  # as in a Python embedded in another program
-        "from pi_jax import stderr_filter\n"
+        "from pi_jax.console import stderr_filter\n"
         "stderr_filter.install()\n"
         "os.write(2, b'still written\\n')\n"
     )
@@ -70,10 +70,10 @@ def test_the_stderr_filter_outlives_every_signal_that_asks_a_run_to_stop():
     the run then saves and writes on, so the filter must still be there to pass it on."""
     import time
 
-    from pi_jax.terminal import StopRequests
+    from pi_jax.console.terminal import StopRequests
 
     proc = subprocess.Popen(
-        [sys.executable, "-m", "pi_jax.stderr_filter"], stdin=subprocess.PIPE, stdout=subprocess.PIPE
+        [sys.executable, "-m", "pi_jax.console.stderr_filter"], stdin=subprocess.PIPE, stdout=subprocess.PIPE
     )
     proc.stdin.write(b"before\n")
     proc.stdin.flush()

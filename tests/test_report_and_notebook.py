@@ -101,7 +101,7 @@ def test_report_beside_the_paper_marks_where_pi_beats_both(tiny_run, tmp_path):
 
 @pytest.mark.slow
 def test_report_notes_runs_made_with_different_library_versions(tiny_run, tmp_path):
-    from pi_jax import versions
+    from pi_jax.run import versions
 
     pi_dir = tiny_run[0]
     assert json.loads((pi_dir / "summary.json").read_text())["versions"] == versions.installed()

@@ -13,8 +13,8 @@ import pytest
 from conftest import error_line
 
 import pi_jax
-from pi_jax.cli import main as train_main
-from pi_jax.experiment import train
+from pi_jax.run.experiment import train
+from pi_jax.train import main as train_main
 
 pytestmark = pytest.mark.slow  # trains the tiny config, in-process and as subprocesses
 

@@ -17,12 +17,12 @@ import pytest
 import yaml
 from conftest import error_line, run_sweep
 
-from pi_jax import cli
 from pi_jax import config as config_lib
+from pi_jax import train as train_command
 from pi_jax.config import ConfigError
-from pi_jax.run_dir import exclusive, holder, read_metrics, saved_updates
+from pi_jax.run.directory import exclusive, holder, read_metrics, saved_updates
+from pi_jax.run.watchdog import Watchdog
 from pi_jax.sweep import load_sweep, main
-from pi_jax.watchdog import Watchdog
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -89,8 +89,8 @@ def test_a_union_of_grids_names_every_varied_key_and_each_command_rebuilds_its_c
     for cell in cells:
         assert cell.run_dir == tmp_path / "out" / cell.name
         # what the cell runs is what train.py makes of the cell's command line
-        args = cli.build_parser().parse_args(cell.train_args())
-        assert config_lib.as_run(cli.config_from_args(args)) == cell.config
+        args = train_command.build_parser().parse_args(cell.train_args())
+        assert config_lib.as_run(train_command.config_from_args(args)) == cell.config
         assert pathlib.Path(args.run_dir) == cell.run_dir
     assert cells[2].config.lstm_hidden_size == 128 and cells[2].config.num_envs == 64
     assert cells[3].config.backend == "generalized"  # as the run directory will record it
@@ -250,7 +250,7 @@ def test_a_locked_run_directory_is_refused_by_train(tiny_grid, capsys):
     out, _ = tiny_grid
     run = out / "inverted_pendulum-pi-checkpoint_every=1"
     with exclusive(run):
-        err = error_line(cli.main, ["--resume", str(run), "--steps", "512", "--no-progress"], capsys)
+        err = error_line(train_command.main, ["--resume", str(run), "--steps", "512", "--no-progress"], capsys)
     assert f"is being trained by another process (pid {os.getpid()})" in err
 
 

@@ -17,7 +17,7 @@ import pytest
 import yaml
 from conftest import run_sweep
 
-from pi_jax.run_dir import read_metrics, saved_updates
+from pi_jax.run.directory import read_metrics, saved_updates
 
 pytestmark = pytest.mark.slow  # starts a SLURM cluster and trains through it
 

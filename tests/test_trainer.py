@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from conftest import assert_same_bits
 
-from pi_jax.envs import Env
-from pi_jax.experiment import build_program, seed_keys, train
-from pi_jax.onpolicy.gaussian import gaussian
-from pi_jax.onpolicy.rollout import collect_rollout
-from pi_jax.ppo.trainer import PPOTrainer
+from pi_jax.learners.onpolicy.gaussian import gaussian
+from pi_jax.learners.onpolicy.rollout import collect_rollout
+from pi_jax.learners.ppo.trainer import PPOTrainer
+from pi_jax.run.experiment import build_program, seed_keys, train
+from pi_jax.tasks.envs import Env
 
 pytestmark = pytest.mark.slow  # compiles training programs
 

@@ -9,12 +9,12 @@ import pytest
 from brax.training.acme import running_statistics, specs
 
 from pi_jax import config as config_lib
-from pi_jax.envs import Env
-from pi_jax.onpolicy.rollout import Trajectory
-from pi_jax.onpolicy.trainer import RECENT_EPISODES
-from pi_jax.ppo.trainer import PPOTrainer
-from pi_jax.run_dir import CSV_HEADER, keep_metrics_until
-from pi_jax.run_metrics import LearningCurves
+from pi_jax.learners.onpolicy.rollout import Trajectory
+from pi_jax.learners.onpolicy.trainer import RECENT_EPISODES
+from pi_jax.learners.ppo.trainer import PPOTrainer
+from pi_jax.run.directory import CSV_HEADER, keep_metrics_until
+from pi_jax.run.metrics import LearningCurves
+from pi_jax.tasks.envs import Env
 
 
 @pytest.fixture(scope="module")

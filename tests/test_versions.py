@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 from packaging.requirements import Requirement
 
-from pi_jax import versions
+from pi_jax.run import versions
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 

@@ -1,0 +1,58 @@
+"""The report's evaluation.md: each run's evaluation (its eval.json, from
+`python -m pi_jax.evaluate`), the whole policy and, for a `pi` run, each branch of it alone.
+
+This is the paper's branch ablation in one table: a row of a trained PI policy gives its
+linear branch acting alone in the "linear branch alone" column, and the row of a `linear`
+policy trained on its own gives that policy in the "whole policy" column, so the two compare.
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+from collections.abc import Sequence
+from typing import Any
+
+from pi_jax.analysis.markdown import table_lines
+from pi_jax.config import POLICY_BRANCHES
+
+BRANCH_COLUMNS = {"all": "whole policy", **{b: f"{b} branch alone" for b in POLICY_BRANCHES["pi"]}}
+"""eval.json's branch names and the columns that show them."""
+
+
+def read_evaluation(run_dir: pathlib.Path) -> dict[str, Any] | None:
+    """The run's eval.json, or None where it has none."""
+    path = pathlib.Path(run_dir) / "eval.json"
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def evaluation_rows(evaluated: Sequence[tuple[Any, dict[str, Any]]]) -> tuple[list[str], list[list[str]]]:
+    """(header, rows) of (run, eval.json) pairs: the run's task and label, then per branch the
+    mean ± std over seeds of each seed's mean return ("" where the run has no such branch)."""
+    branches = [b for b in BRANCH_COLUMNS if any(b in e["branches"] for _, e in evaluated)]
+    header = ["task", "policy", *(BRANCH_COLUMNS[b] for b in branches), "episodes per seed"]
+    rows = []
+    for run, e in evaluated:
+        cells = [
+            f"{e['branches'][b]['mean']:.1f} ± {e['branches'][b]['std']:.1f}" if b in e["branches"] else ""
+            for b in branches
+        ]
+        rows.append([run.env, run.policy, *cells, str(e["episodes_per_seed"])])
+    return header, rows
+
+
+def write_evaluation(runs: Sequence[Any], out_dir: pathlib.Path) -> pathlib.Path | None:
+    """Writes out_dir/evaluation.md where any run has an eval.json; returns its path, else None.
+    `runs`: the report's RunCurves, in table order."""
+    evaluated = [(run, e) for run in runs if (e := read_evaluation(run.run_dir)) is not None]
+    if not evaluated:
+        return None
+    header, rows = evaluation_rows(evaluated)
+    lines = table_lines(header, rows)
+    actions = " and ".join(sorted({"deterministic" if e["deterministic"] else "stochastic" for _, e in evaluated}))
+    path = out_dir / "evaluation.md"
+    path.write_text(
+        "\n".join(lines) + f"\n\nReturn of full episodes of the saved policy ({actions} actions), mean ± std "
+        "over seeds of each seed's mean (`python -m pi_jax.evaluate RUN_DIR --branch all`).\n"
+    )
+    return path

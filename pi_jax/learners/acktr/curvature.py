@@ -1,0 +1,98 @@
+"""The curvature ACKTR steps with: which K-FAC block each parameter gets, and the Fisher
+statistics of one rollout, following OpenAI Baselines' ACKTR (`baselines/acktr/acktr.py`).
+
+Blocks (`plan`), for the parameter tree {"policy", "log_std", "value"} of every policy:
+- every `nn.Dense` (the linear branch, the MLPs, the LSTM's head, the value network): A (x) G;
+- each LSTM layer: W_x with the bias, A (x) G over all T x N steps, and W_h, h_{t-1} (x) G with
+  the same G (`pi_jax.models.lstm.tapped_lstm`);
+- `log_std`: its exact Fisher, 2 per dimension (for a Gaussian, E[(d log p / d log sigma)^2] = 2).
+
+Statistics (`fisher_factors`): the policy's from the negative log-likelihood of actions drawn
+from the current policy itself (not the rollout's), the value function's from a Gauss-Newton
+term, the squared distance to its own output plus unit Gaussian noise, as Baselines'
+`vf_fisher_loss` (coefficient 1).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from pi_jax.learners.acktr import kfac
+from pi_jax.learners.onpolicy.gaussian import gaussian
+from pi_jax.learners.onpolicy.rollout import SequenceBatch
+from pi_jax.models import lstm, taps
+
+POLICY, VALUE = ("policy", "params"), ("value", "params")
+"""Where the two networks' flax parameters sit in the trainer's parameter tree."""
+LOG_STD_FISHER = 2.0
+
+
+def dummy_batch(config, observation_size: int, carry) -> SequenceBatch:
+    """Zeros in the shapes of one rollout [T, N, ...] (enough to trace the networks)."""
+    t, n = config.rollout_length, config.num_envs
+    zeros = jnp.zeros((t, n))
+    return SequenceBatch(
+        carry=carry,
+        obs=jnp.zeros((t, n, observation_size)),
+        starts=jnp.zeros((t, n), bool),
+        actions=jnp.zeros((t, n, 1)),
+        log_probs=zeros,
+        values=zeros,
+        advantages=zeros,
+        returns=zeros,
+    )
+
+
+def _apply_both(policy, value, params, batch: SequenceBatch, perturbations=None):
+    """(policy mean [T, N, A], values [T, N], the recorded inputs of every tapped layer)."""
+    with taps.recording(POLICY, perturbations) as policy_record:
+        _, mean = policy.apply(params["policy"], batch.carry, batch.obs, batch.starts)
+    with taps.recording(VALUE, perturbations) as value_record:
+        values = value.apply(params["value"], batch.obs)
+    return mean, values, policy_record.inputs | value_record.inputs
+
+
+def recorded_shapes(policy, value, params, batch: SequenceBatch) -> dict:
+    """{layer: shape of its recorded input}, traced only; `params` may be abstract."""
+    return jax.eval_shape(lambda p: _apply_both(policy, value, p, batch)[2], params)
+
+
+def plan(policy, value, params, config, observation_size: int) -> kfac.Blocks:
+    """The block of every parameter (module docstring); `params` may be abstract (shapes only)."""
+    batch = dummy_batch(config, observation_size, policy.initial_carry((config.num_envs,)))
+    inputs = recorded_shapes(policy, value, params, batch)
+    return kfac.blocks(
+        params,
+        list(inputs),
+        special=lstm.kfac_blocks(inputs),
+        exact_diagonals={("log_std",): LOG_STD_FISHER},
+    )
+
+
+def fisher_loss(policy, value, params, batch: SequenceBatch, key):
+    """The loss whose per-sample gradients give the Fisher: `loss(perturbations)` -> (the mean
+    over T x N of -log pi(a~) with a~ drawn from the policy, plus (V - stop(V + noise))^2;
+    the recorded inputs of every tapped layer)."""
+    policy_key, value_key = jax.random.split(key)
+
+    def loss(perturbations):
+        mean, values, inputs = _apply_both(policy, value, params, batch, perturbations)
+        dist = gaussian(mean, params["log_std"])
+        sampled = jax.lax.stop_gradient(dist.sample(policy_key))
+        policy_fisher = -dist.log_prob(sampled).sum(-1).mean()
+        noisy = jax.lax.stop_gradient(values + jax.random.normal(value_key, values.shape))
+        value_fisher = jnp.square(values - noisy).mean()
+        return policy_fisher + value_fisher, inputs
+
+    return loss
+
+
+def zero_perturbations(blocks: kfac.Blocks, policy, value, params, batch: SequenceBatch) -> dict:
+    return kfac.zero_perturbations(blocks, params, recorded_shapes(policy, value, params, batch))
+
+
+def fisher_factors(blocks: kfac.Blocks, policy, value, params, batch: SequenceBatch, key) -> dict:
+    """{block layer: kfac.Factors} of the rollout `batch` [T, N, ...]."""
+    perturbations = zero_perturbations(blocks, policy, value, params, batch)
+    return kfac.fisher_factors(fisher_loss(policy, value, params, batch, key), perturbations, blocks)

@@ -1,0 +1,8 @@
+"""The models: flax networks and nothing that trains them.
+
+`networks` (the policies as sums of named branches: linear, nonlinear, lstm; the value network),
+`lstm` (one LSTM layer with a hand-written backward pass, on `nn.OptimizedLSTMCell` parameters),
+`lstm_kernel` with `csrc/lstm_cpu.cc` (its loops as one C++ call each on the CPU), and `taps` (how a
+network shows a curvature-based learner its dense products). May import: pi_jax.config,
+pi_jax.errors.
+"""

@@ -1,0 +1,198 @@
+"""The LSTM's recurrent loops as one CPU kernel each (`csrc/lstm_cpu.cc`, an XLA FFI call).
+
+On the CPU, XLA runs each step of the LSTM's loops as about 20 small kernels;
+the learner re-runs a 64-step sequence forward and backward 320 times per PPO
+update, so those loops were a quarter of the whole update. The C++ handlers
+run each loop as one call.
+
+The library is compiled with the machine's C++ compiler the first time a
+process needs it, and cached under `$PI_JAX_CACHE_DIR` (default
+`~/.cache/pi_jax`), keyed by the source, the compiler flags, jaxlib's version
+and the CPU, so a copy is never used on a machine it was not built for.
+
+`PI_JAX_LSTM_KERNEL=xla` turns the kernel off (the XLA loops of
+`pi_jax/models/lstm.py` are used instead); without a C++ compiler the XLA loops are
+used too, with a warning. The two agree to about 1e-7, not bit for bit.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import threading
+import warnings
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+
+from pi_jax.config import ConfigError
+
+SOURCE = Path(__file__).parent / "csrc" / "lstm_cpu.cc"
+CXX_FLAGS = ("-O3", "-march=native", "-mprefer-vector-width=512", "-std=c++17", "-fopenmp-simd", "-shared", "-fPIC")
+FORWARD_TARGET = "pi_jax_lstm_forward"
+BACKWARD_TARGET = "pi_jax_lstm_backward"
+RESIDUALS = 7
+"""c_prev, h_prev, i, f, g, o, tanh_c: what the backward loop reads, each [T, B, H]."""
+
+
+def requested() -> bool:
+    """False when `PI_JAX_LSTM_KERNEL=xla` asks for XLA's loops instead of the kernel."""
+    choice = os.environ.get("PI_JAX_LSTM_KERNEL", "auto")
+    if choice not in ("auto", "xla"):
+        raise ConfigError(f"PI_JAX_LSTM_KERNEL must be 'auto' or 'xla', not {choice!r}")
+    return choice == "auto"
+
+
+def check_setting() -> None:
+    """Refuses (ConfigError) a PI_JAX_LSTM_KERNEL other than 'auto' or 'xla', before anything compiles."""
+    requested()
+
+
+def describe(platform: str) -> str:
+    """Which LSTM loops a program on `platform` ("cpu", "gpu", ...) runs: "cpu kernel" or "xla"."""
+    return "cpu kernel" if platform == "cpu" and available() else "xla"
+
+
+def _cpu_signature() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            lines = [line for line in f if line.startswith(("model name", "flags"))]
+        return "".join(sorted(set(lines)))
+    except OSError:
+        return os.uname().machine
+
+
+def _cache_dir() -> Path:
+    if "PI_JAX_CACHE_DIR" in os.environ:
+        return Path(os.environ["PI_JAX_CACHE_DIR"])
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "pi_jax"
+
+
+def _build(compiler: str) -> Path:
+    """Compiles the kernel library once per source, flags, jaxlib and CPU; returns its path."""
+    import jaxlib
+
+    key = hashlib.sha256(
+        "\0".join([SOURCE.read_text(), *CXX_FLAGS, jaxlib.__version__, _cpu_signature()]).encode()
+    ).hexdigest()[:16]
+    library = _cache_dir() / f"lstm_cpu_{key}.so"
+    if library.exists():
+        return library
+    library.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
+        built = Path(tmp) / library.name
+        subprocess.run(
+            [compiler, *CXX_FLAGS, f"-I{jax.ffi.include_dir()}", str(SOURCE), "-o", str(built)],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
+        os.replace(built, library)  # atomic: a concurrent build never sees half a file
+    return library
+
+
+_BUILD_LOCK = threading.Lock()
+
+
+def available() -> bool:
+    """Whether the kernel is requested, built and registered with XLA (once per process)."""
+    with _BUILD_LOCK:  # train.py traces init and the chunk on two threads: one builds, one waits
+        return _build_and_register()
+
+
+_REGISTERED: list[ctypes.CDLL] = []
+"""The library whose handlers XLA has (kept referenced, so it is never unloaded)."""
+
+
+def _register(library: ctypes.CDLL) -> None:
+    """Registers the two handlers with XLA, once per process: XLA refuses a second registration
+    of a target name (e.g. after `forget_choice()` and a build into another cache)."""
+    if _REGISTERED:
+        return
+    for target, symbol in ((FORWARD_TARGET, "PiJaxLstmForward"), (BACKWARD_TARGET, "PiJaxLstmBackward")):
+        jax.ffi.register_ffi_target(target, jax.ffi.pycapsule(getattr(library, symbol)), platform="cpu")
+    _REGISTERED.append(library)
+
+
+@functools.cache
+def _build_and_register() -> bool:
+    if not requested():
+        return False
+    compiler = os.environ.get("CXX") or shutil.which("g++") or shutil.which("c++")
+    if compiler is None:
+        warnings.warn("pi_jax: no C++ compiler found, so the LSTM runs as XLA loops (slower on the CPU)", stacklevel=2)
+        return False
+    try:
+        library = ctypes.cdll.LoadLibrary(str(_build(compiler)))
+    except subprocess.CalledProcessError as error:
+        warnings.warn(f"pi_jax: the LSTM kernel did not compile, so XLA loops are used:\n{error.stderr}", stacklevel=2)
+        return False
+    except OSError as error:  # e.g. an unwritable cache directory
+        warnings.warn(
+            f"pi_jax: the LSTM kernel could not be built or loaded ({error}), so XLA loops are used", stacklevel=2
+        )
+        return False
+    _register(library)
+    return True
+
+
+def forget_choice() -> None:
+    """Decide again at the next `available()`, e.g. after PI_JAX_LSTM_KERNEL changed."""
+    _build_and_register.cache_clear()
+
+
+def build_in_background() -> threading.Thread:
+    """Starts `available()` on another thread, so that a first build (g++, about 3 to 5 s) runs
+    while the caller traces; the first trace that needs the kernel waits for it."""
+
+    def build():
+        try:
+            available()
+        except ConfigError:  # a bad PI_JAX_LSTM_KERNEL: raised again where the kernel is needed
+            pass
+
+    thread = threading.Thread(target=build, name="pi_jax-lstm-kernel-build")
+    thread.start()
+    return thread
+
+
+def recurrent_forward(z_input: jax.Array, hidden_kernel: jax.Array, carry, starts: jax.Array):
+    """The forward loop: z_input [T, B, 4H], hidden_kernel [H, 4H], carry (c, h) [B, H], starts [T, B].
+
+    Returns ((c, h) after the last step, hs [T, B, H], residuals): the same as
+    `pi_jax.models.lstm`'s XLA loop, residuals a tuple of `RESIDUALS` arrays [T, B, H].
+    """
+    c, h = carry
+    step_shape = jax.ShapeDtypeStruct(h.shape, jnp.float32)
+    sequence_shape = jax.ShapeDtypeStruct((*z_input.shape[:-1], h.shape[-1]), jnp.float32)
+    c_last, h_last, hs, *residuals = jax.ffi.ffi_call(
+        FORWARD_TARGET,
+        (step_shape, step_shape, sequence_shape, *[sequence_shape] * RESIDUALS),
+        vmap_method="broadcast_all",
+    )(z_input, hidden_kernel, c, h, starts)
+    return (c_last, h_last), hs, tuple(residuals)
+
+
+def recurrent_backward(hidden_kernel: jax.Array, starts: jax.Array, dhs: jax.Array, carry_cotangent, residuals):
+    """The backward loop: hidden_kernel [H, 4H], starts [T, B], dhs [T, B, H], carry cotangent (dc, dh) [B, H].
+
+    Returns ((dc, dh) before the first step [B, H], dz [T, B, 4H], the
+    gradients of hidden_kernel [H, 4H] and of the bias [4H]).
+    """
+    dc_last, dh_last = carry_cotangent
+    step_shape = jax.ShapeDtypeStruct(dh_last.shape, jnp.float32)
+    dz_shape = jax.ShapeDtypeStruct((*dhs.shape[:-1], hidden_kernel.shape[-1]), jnp.float32)
+    kernel_shape = jax.ShapeDtypeStruct(hidden_kernel.shape, jnp.float32)
+    bias_shape = jax.ShapeDtypeStruct(hidden_kernel.shape[-1:], jnp.float32)
+    dc_first, dh_first, dz, d_hidden_kernel, d_bias = jax.ffi.ffi_call(
+        BACKWARD_TARGET,
+        (step_shape, step_shape, dz_shape, kernel_shape, bias_shape),
+        vmap_method="broadcast_all",
+    )(hidden_kernel, starts, dhs, dc_last, dh_last, *residuals)
+    return (dc_first, dh_first), dz, d_hidden_kernel, d_bias

@@ -1,0 +1,183 @@
+"""The environment layer: brax tasks behind a narrow, single-environment interface.
+
+Everything else in pi_jax sees only `Env`: `reset(key) -> EnvState` and
+`step(state, action) -> (EnvState, StepInfo)` for ONE environment (callers
+vmap), plus `observation_size` and `action_size`. Changing the physics layer or
+the batch layout must not touch the rest of the package.
+
+Episodes end by termination (the task's own `done`, e.g. the hopper falls) or by
+truncation (the time limit). Either way the environment resets itself inside
+`step`: the returned state's `obs` is then the first observation of the next
+episode, and `StepInfo.final_obs` the last one of the episode that ended, which
+the learner needs to bootstrap a truncated episode.
+
+Automatic reset restarts from a stored reset state (as brax's AutoResetWrapper
+does, so no reset is computed per step); `resample_reset` draws a fresh one and
+is called once per rollout, so starts stay random at the cost of one reset per
+environment per update.
+"""
+
+from __future__ import annotations
+
+import functools
+import inspect
+import types
+import warnings
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from pi_jax.console import quiet  # noqa: F401  (before brax: drops known, harmless messages)
+
+# isort: split
+from brax import envs as brax_envs
+from flax import struct
+
+from pi_jax.config import BACKENDS, TASKS, task_backend
+
+
+class _NumpyWithClipBounds(types.ModuleType):
+    """jax.numpy, but `clip` also takes the a_min/a_max keywords that jax 0.10 removed."""
+
+    def __getattr__(self, name: str):
+        return getattr(jnp, name)
+
+    @staticmethod
+    def clip(x, a_min=None, a_max=None, **bounds):
+        return jnp.clip(x, bounds.pop("min", a_min), bounds.pop("max", a_max), **bounds)
+
+
+def _let_brax_fluid_run_on_jax_0_10() -> None:
+    """brax 0.14.2's fluid forces (swimmer is the one task that has them) call
+    `jnp.clip(x, a_min=1e-12)`, which raises a TypeError on jax >= 0.10; the module alone gets
+    a jax.numpy that accepts it. No other brax module passes a_min or a_max."""
+    import brax.fluid
+
+    if "a_min" not in inspect.signature(jnp.clip).parameters:
+        brax.fluid.jp = _NumpyWithClipBounds("jax.numpy")
+
+
+_let_brax_fluid_run_on_jax_0_10()
+
+
+@struct.dataclass
+class EnvState:
+    """State of one environment (a leading [N] axis once vmapped)."""
+
+    core: Any
+    """The brax `State` of the current step (pipeline state, obs, reward, done...)."""
+    reset_core: Any
+    """The brax `State` this environment restarts from when an episode ends."""
+    steps: jax.Array
+    """int32: steps taken in the current episode."""
+
+    @property
+    def obs(self) -> jax.Array:
+        return self.core.obs
+
+
+class StepInfo(NamedTuple):
+    """What one step reports besides the new state."""
+
+    reward: jax.Array
+    """float32 []: reward of the step."""
+    terminated: jax.Array
+    """bool []: the episode ended by the task's own termination (no bootstrap)."""
+    truncated: jax.Array
+    """bool []: the episode hit the time limit without terminating (bootstrap)."""
+    final_obs: jax.Array
+    """float32 [obs]: the observation reached by this step, before any reset."""
+
+    @property
+    def done(self) -> jax.Array:
+        """bool []: the episode ended at this step (terminated or truncated)."""
+        return jnp.logical_or(self.terminated, self.truncated)
+
+
+class Env:
+    """One brax task with episode time limit and automatic reset; pure methods."""
+
+    def __init__(
+        self,
+        task: str,
+        backend: str = "mjx",
+        episode_length: int = 1000,
+        max_ls_iterations: int | None = None,
+    ):
+        if task not in TASKS:
+            raise ValueError(f"unknown env {task!r}; valid envs: {', '.join(TASKS)}")
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown backend {backend!r}; valid backends: {', '.join(BACKENDS)}")
+        self.task = task
+        self.backend = task_backend(task, backend)
+        self.episode_length = episode_length
+        with warnings.catch_warnings():  # brax's notice that it is no longer maintained
+            warnings.simplefilter("ignore", UserWarning)
+            self._env = brax_envs.get_environment(task, backend=self.backend)
+        if (
+            max_ls_iterations is not None
+            and self.backend == "mjx"
+            and self._env.sys.opt.ls_iterations > max_ls_iterations
+        ):
+            self._env.sys = self.physics_model(max_ls_iterations)
+        # One trace of brax's reset, shared by `reset`, `resample_reset` and `observation_size`
+        # (tracing an MJX reset takes seconds; jit's cache makes the later uses free).
+        self._brax_reset = jax.jit(lambda key: self._env.reset(key))
+
+    @classmethod
+    def from_config(cls, config) -> Env:
+        """The environment a `Config` trains on (task, backend, time limit, solver setting)."""
+        return cls(config.env, config.backend, config.episode_length, config.max_ls_iterations)
+
+    @property
+    def brax_env(self):
+        """The wrapped brax `PipelineEnv` (for physics checks and rendering)."""
+        return self._env
+
+    def physics_model(self, ls_iterations: int):
+        """This task's MJX model with `opt.ls_iterations` set (see `pi_jax.physics_check`)."""
+        return self._env.sys.tree_replace({"opt.ls_iterations": ls_iterations})
+
+    @functools.cached_property
+    def observation_size(self) -> int:
+        """Length of an observation, read from the shapes of a traced reset.
+
+        brax's own `observation_size` runs a whole reset eagerly, op by op, which
+        costs seconds and leaks memory on every call (checkpoints record this size).
+        """
+        reset = jax.eval_shape(self._brax_reset, jax.random.PRNGKey(0))
+        return int(reset.obs.shape[-1])
+
+    @property
+    def action_size(self) -> int:
+        return int(self._env.action_size)
+
+    def reset(self, key: jax.Array) -> EnvState:
+        core = self._brax_reset(key)
+        return EnvState(core=core, reset_core=core, steps=jnp.zeros((), jnp.int32))
+
+    def resample_reset(self, state: EnvState, key: jax.Array) -> EnvState:
+        """Draws a new random state to restart from at the next episode end."""
+        return state.replace(reset_core=self._brax_reset(key))
+
+    def step(self, state: EnvState, action: jax.Array) -> tuple[EnvState, StepInfo]:
+        """Steps one environment with `action` in [-1, 1]^action_size, resetting it if done."""
+        core = self._env.step(state.core, action)
+        steps = state.steps + 1
+        terminated = jnp.asarray(core.done) > 0.5
+        truncated = jnp.logical_and(steps >= self.episode_length, jnp.logical_not(terminated))
+        done = jnp.logical_or(terminated, truncated)
+        info = StepInfo(
+            reward=jnp.asarray(core.reward, jnp.float32),
+            terminated=terminated,
+            truncated=truncated,
+            final_obs=core.obs,
+        )
+        next_core = jax.tree.map(lambda r, c: jnp.where(done, r, c), state.reset_core, core)
+        next_state = EnvState(
+            core=next_core,
+            reset_core=state.reset_core,
+            steps=jnp.where(done, jnp.zeros_like(steps), steps),
+        )
+        return next_state, info
