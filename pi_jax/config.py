@@ -45,6 +45,8 @@ POLICY_BRANCHES: dict[str, tuple[str, ...]] = {
     "lstm": ("lstm",),
 }
 """Which branches each `--policy` sums. `pi` is the paper's PI controller."""
+BRANCH_CHOICES = ("all", *POLICY_BRANCHES["pi"])
+"""What `--branch` accepts (evaluate, render): the whole policy, or one branch of a `pi` policy alone."""
 GENERALIZED_ONLY = frozenset({"swimmer"})
 """Tasks that brax implements for the `generalized` backend only."""
 

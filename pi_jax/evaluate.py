@@ -10,115 +10,12 @@ traced input, so every branch reuses the same compiled program.
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import sys
 from typing import Any
 
-from pi_jax.config import POLICY_BRANCHES
+from pi_jax.config import BRANCH_CHOICES
 from pi_jax.errors import UserError, exit_with_error
-
-BRANCHES = ("all", *POLICY_BRANCHES["pi"])
-"""What `--branch` accepts: the whole policy, or one branch of a `pi` policy alone."""
-
-
-def episode_returns(env, module, config, tree, weights, key, episodes: int, deterministic: bool):
-    """Returns [episodes] of one seed: full episodes from fresh resets, no auto-reset counted."""
-    return play_episodes(env, module, config, tree, weights, key, episodes, deterministic)[0]
-
-
-def play_episodes(env, module, config, tree, weights, key, episodes: int, deterministic: bool, record=None):
-    """One seed's `episodes` full episodes from fresh resets, side by side for
-    `config.episode_length` steps, each counted until its first end (no auto-reset counted).
-
-    Returns (returns [episodes], trace): `trace` holds, for every step t the policy acted at,
-    `record(brax_state)` of the state it saw [T, episodes, ...] (None without `record`), the
-    step's reward [T, episodes] and whether the episode was still running then [T, episodes].
-    """
-    import jax
-    import jax.numpy as jnp
-
-    from pi_jax.learners.acting import normalize_observations, policy_mean, step_envs, weighted_mean
-    from pi_jax.learners.onpolicy.gaussian import gaussian
-
-    reset_key, act_key = jax.random.split(key)
-    state = jax.vmap(env.reset)(jax.random.split(reset_key, episodes))
-    params, obs_stats = tree["params"], tree["obs_stats"]
-    apply = functools.partial(weighted_mean, module, weights=weights)
-
-    def step(carry, step_key):
-        env_state, policy_carry, alive, total, first = carry
-        seen = None if record is None else jax.vmap(record)(env_state.core)
-        obs = normalize_observations(env_state.obs, obs_stats, config.normalize_observations)
-        policy_carry, mean = policy_mean(apply, params["policy"], policy_carry, obs, jnp.full((episodes,), first))
-        action = mean if deterministic else gaussian(mean, params["log_std"]).sample(step_key)
-        env_state, info = step_envs(env, env_state, action)
-        trace = {"record": seen, "reward": info.reward, "running": alive}
-        total = total + jnp.where(alive, info.reward, 0.0)
-        alive = alive & ~info.done
-        return (env_state, policy_carry, alive, total, False), trace
-
-    init = (state, module.initial_carry((episodes,)), jnp.ones(episodes, bool), jnp.zeros(episodes), True)
-    (_, _, _, total, _), trace = jax.lax.scan(step, init, jax.random.split(act_key, config.episode_length))
-    return total, trace
-
-
-def build_evaluator(config, action_size: int, episodes: int, deterministic: bool):
-    """jit(vmap over seeds) of `episode_returns`: (tree [S], weights, keys [S]) -> [S, episodes]."""
-    import jax
-
-    from pi_jax.models.networks import make_policy
-    from pi_jax.tasks.envs import Env
-
-    env = Env.from_config(config)
-    module = make_policy(config, action_size)
-    one_seed = functools.partial(episode_returns, env, module, config, episodes=episodes, deterministic=deterministic)
-    return jax.jit(jax.vmap(one_seed, in_axes=(0, None, 0)))
-
-
-def evaluate(
-    run_dir,
-    episodes: int = 10,
-    branch: str = "all",
-    seed: int | None = None,
-    deterministic: bool = True,
-    step: int | None = None,
-) -> dict[str, Any]:
-    """Evaluates the run's saved policies; returns the eval.json content (not written)."""
-    import jax
-    import numpy as np
-
-    from pi_jax.evaluation.policy import branch_choices, branch_weights, check_branch, check_seed, load_seeds
-
-    config, step, tree = load_seeds(run_dir, step)
-    check_branch(config.policy, branch)
-    seeds = list(range(1, config.seeds + 1))
-    if seed is not None:
-        check_seed(config, seed)
-        seeds = [seed]
-        tree = jax.tree.map(lambda x: x[seed - 1 : seed], tree)
-    evaluator = build_evaluator(config, int(tree["params"]["log_std"].shape[-1]), episodes, deterministic)
-    keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.PRNGKey(10_000), s))(np.array(seeds))
-    branches = list(branch_choices(config.policy)) if branch == "all" else [branch]
-    results = {}
-    for name in branches:
-        returns = np.asarray(evaluator(tree, branch_weights(config.policy, name), keys))
-        means = returns.mean(axis=1)
-        results[name] = {
-            "per_seed": {str(s): {"mean": float(m), "std": float(r.std())} for s, m, r in zip(seeds, means, returns)},
-            "mean": float(means.mean()),
-            "std": float(means.std()),
-        }
-    return {
-        "env": config.env,
-        "policy": config.policy,
-        "checkpoint_update": step,
-        "env_steps_per_seed": step * config.steps_per_update,
-        "episodes_per_seed": episodes,
-        "deterministic": deterministic,
-        "seeds": seeds,
-        "branches": results,
-    }
 
 
 def format_report(report: dict[str, Any]) -> str:
@@ -140,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--branch",
         default="all",
-        choices=BRANCHES,
+        choices=BRANCH_CHOICES,
         help="policy branch; 'all' on a pi run also reports each branch alone",
     )
     parser.add_argument("--seed", type=int, help="evaluate only this seed")
@@ -157,6 +54,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.episodes < 1:
         exit_with_error(parser, f"--episodes must be at least 1, got {args.episodes}")
+    from pi_jax.evaluation.episodes import evaluate  # imports jax: after the arguments are checked
+
     try:
         report = evaluate(args.run_dir, args.episodes, args.branch, args.seed, args.deterministic, args.step)
     except UserError as error:

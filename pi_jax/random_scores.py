@@ -7,20 +7,18 @@ seed s would be, observation statistics at identity) act for N full episodes eac
 their actions from the Gaussian (mean near 0, std exp(init_log_std) = 1, clipped to [-1, 1]):
 a random policy, measured through the same evaluator as `python -m pi_jax.evaluate`. The mean
 return over all S x N episodes is written to pi_jax/data/random_scores.csv (or --out), which
-`python -m pi_jax.report` reads to normalise each task's scores (pi_jax.report.normalised).
+`python -m pi_jax.report` reads to normalise each task's scores (pi_jax.analysis.aggregate_report.normalise).
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import pathlib
 import sys
 
-from pi_jax.config import PAPER_TASKS, TASKS, ConfigError
-from pi_jax.errors import UserError, exit_with_error, first_line
-
-RANDOM_SCORES = pathlib.Path(__file__).resolve().parent / "data" / "random_scores.csv"
+from pi_jax.analysis.random_scores import RANDOM_SCORES, write_random_scores
+from pi_jax.config import PAPER_TASKS, TASKS
+from pi_jax.errors import UserError, exit_with_error
 
 
 def untrained_returns(task: str, episodes: int, seeds: int, policy: str = "mlp"):
@@ -35,7 +33,7 @@ def untrained_returns(task: str, episodes: int, seeds: int, policy: str = "mlp")
     from brax.training.acme import running_statistics, specs
 
     from pi_jax import config as config_lib
-    from pi_jax.evaluate import build_evaluator
+    from pi_jax.evaluation.episodes import build_evaluator
     from pi_jax.evaluation.policy import branch_weights
     from pi_jax.learners.onpolicy.trainer import OnPolicyTrainer
     from pi_jax.run.experiment import seed_keys
@@ -50,28 +48,6 @@ def untrained_returns(task: str, episodes: int, seeds: int, policy: str = "mlp")
     evaluator = build_evaluator(config, trainer.env.action_size, episodes, deterministic=False)
     keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.PRNGKey(20_000), s))(np.arange(1, seeds + 1))
     return np.asarray(evaluator(tree, branch_weights(policy, "all"), keys))
-
-
-def read_random_scores(path: str | pathlib.Path = RANDOM_SCORES) -> dict[str, float]:
-    """{task: mean return of an untrained policy} from the data file."""
-    try:
-        with open(path, newline="") as f:
-            rows = csv.DictReader(line for line in f if not line.startswith("#"))
-            return {row["task"]: float(row["random"]) for row in rows}
-    except (OSError, KeyError, ValueError) as error:
-        raise ConfigError(f"cannot read random-policy scores from {str(path)!r}: {first_line(error)}") from None
-
-
-def write_random_scores(path: pathlib.Path, rows: list[dict]) -> None:
-    """The data file: a comment naming the command, then task, random (mean), std, episodes."""
-    lines = [
-        "# The return of an untrained, stochastic mlp policy (paper preset) per task: the floor of",
-        "# the normalised scores in `python -m pi_jax.report`. Measured by `python -m pi_jax.random_scores`.",
-        "task,random,std,seeds,episodes_per_seed",
-        *(f"{r['task']},{r['random']:.2f},{r['std']:.2f},{r['seeds']},{r['episodes']}" for r in rows),
-    ]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -94,7 +94,7 @@ def play(run_dir, seed: int, step: int | None, branches, episodes: int, determin
     """(config, env, checkpoint update, [Episodes per branch]): one compiled rollout, reused per branch."""
     import jax
 
-    from pi_jax.evaluate import play_episodes
+    from pi_jax.evaluation.episodes import play_episodes
     from pi_jax.evaluation.policy import branch_weights, check_branch, check_seed, load_seeds
     from pi_jax.models.networks import make_policy
     from pi_jax.tasks.envs import Env
@@ -272,14 +272,16 @@ def render(
 
 
 def main(argv: list[str] | None = None) -> int:
-    from pi_jax.evaluate import BRANCHES
+    from pi_jax.config import BRANCH_CHOICES
 
     parser = argparse.ArgumentParser(prog="python -m pi_jax.render", description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", help="a run directory, or one checkpoint step folder in it")
     parser.add_argument("--out", required=True, help="the file to write: .mp4, .gif or .html")
     parser.add_argument("--seed", type=int, default=1, help="which seed's policy (default 1)")
     parser.add_argument("--step", type=int, help="checkpoint update to load (default: latest)")
-    parser.add_argument("--branch", default="all", choices=BRANCHES, help="the whole policy (all) or one branch alone")
+    parser.add_argument(
+        "--branch", default="all", choices=BRANCH_CHOICES, help="the whole policy (all) or one branch alone"
+    )
     parser.add_argument(
         "--branches", action="store_true", help="a pi run: the whole policy and each branch alone, side by side"
     )

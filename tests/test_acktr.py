@@ -151,7 +151,7 @@ def test_acktr_learns_inverted_pendulum(policy, tmp_path):
 
 @pytest.mark.slow
 def test_report_shows_acktr_beside_ppo(acktr_tiny_run, tiny_run, tmp_path):
-    from pi_jax.report import write_report
+    from pi_jax.analysis.report import write_report
 
     _, acktr_dir, _, acktr_summary = acktr_tiny_run
     assert acktr_summary["algorithm"] == "acktr" and tiny_run[2]["algorithm"] == "ppo"

@@ -10,8 +10,11 @@ import pytest
 from conftest import ROOT
 
 from pi_jax.analysis.aggregate_report import normalise, paper_best, score_matrices, write_aggregates
-from pi_jax.random_scores import read_random_scores, write_random_scores
-from pi_jax.report import POLICY_COLOURS, RunCurves, paper_table, write_report
+from pi_jax.analysis.curves import POLICY_COLOURS
+from pi_jax.analysis.random_scores import read_random_scores, write_random_scores
+from pi_jax.analysis.report import write_report
+from pi_jax.analysis.runs import RunCurves
+from pi_jax.analysis.tables import paper_table
 
 PUBLISHED = {("a", "final_reward", "pi"): 110.0, ("a", "final_reward", "mlp"): 60.0, ("b", "final_reward", "mlp"): 5.0}
 RANDOM = {"a": 10.0, "b": -5.0}

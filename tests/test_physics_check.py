@@ -3,7 +3,7 @@
 import pytest
 
 from pi_jax.config import Config
-from pi_jax.physics_check import compare
+from pi_jax.tasks.physics_check import compare
 
 pytestmark = pytest.mark.slow  # compiles MJX steps
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from conftest import error_line
 
+from pi_jax.analysis.report import write_report
 from pi_jax.report import main as report_main
-from pi_jax.report import write_report
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -151,7 +151,7 @@ def test_notebook_runs_top_to_bottom(tmp_path):
 
 
 def test_curves_are_smoothed_over_a_window_of_env_steps():
-    from pi_jax.report import smoothed
+    from pi_jax.analysis.curves import smoothed
 
     steps = np.array([0.0, 10, 20, 30, 40])
     # each point: the mean of the finite values within +-10 env steps

@@ -2,7 +2,8 @@
 
 import pytest
 
-from pi_jax.report import claim_notes, mean_gain, paper_table
+from pi_jax.analysis.claims import claim_notes, mean_gain
+from pi_jax.analysis.tables import paper_table
 
 
 def stats_of(means: dict[tuple[str, str], float]) -> dict:

@@ -5,16 +5,10 @@ import pathlib
 
 import numpy as np
 
+from pi_jax.analysis.curves import POLICY_COLOURS, colours
+from pi_jax.analysis.runs import RunCurves, label_parts, policy_label, with_variant_labels
+from pi_jax.analysis.tables import table_rows
 from pi_jax.config import Config
-from pi_jax.report import (
-    POLICY_COLOURS,
-    RunCurves,
-    colours,
-    label_parts,
-    policy_label,
-    table_rows,
-    with_variant_labels,
-)
 
 
 def run(policy="pi", algorithm="ppo", final=100.0, **config):

@@ -23,7 +23,7 @@ import numpy as np
 
 from pi_jax.analysis import aggregate
 from pi_jax.analysis.markdown import table_lines
-from pi_jax.random_scores import RANDOM_SCORES, read_random_scores
+from pi_jax.analysis.random_scores import RANDOM_SCORES, read_random_scores
 
 CONFIDENCE = 0.95
 BOOTSTRAP_REPS = 20_000

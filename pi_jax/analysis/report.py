@@ -1,0 +1,73 @@
+"""A report folder from run directories: the learning curves, the Table-1 table (markdown and
+CSV), the aggregates across tasks and the evaluation table (`write_report`; the command is
+`python -m pi_jax.report`).
+"""
+
+from __future__ import annotations
+
+import csv
+import pathlib
+from collections.abc import Sequence
+from typing import Any
+
+from pi_jax.analysis.aggregate_report import write_aggregates
+from pi_jax.analysis.curves import colours, plot_learning_curves
+from pi_jax.analysis.evaluation_report import write_evaluation
+from pi_jax.analysis.random_scores import RANDOM_SCORES
+from pi_jax.analysis.runs import in_table_order, load_run, policy_order, version_notes, with_variant_labels
+from pi_jax.analysis.tables import markdown_table, paper_table, table_rows
+
+
+def write_report(
+    run_dirs: Sequence[str | pathlib.Path],
+    out_dir: str | pathlib.Path,
+    paper: bool = False,
+    smooth: float | None = None,
+    band: str = "std",
+    random_scores: str | pathlib.Path = RANDOM_SCORES,
+) -> dict[str, Any]:
+    """Writes learning_curves.png, table1.md, table1.csv and (where the runs allow, see
+    pi_jax.analysis.aggregate_report) aggregate.md and aggregate.png, and evaluation.md (where a run has
+    an eval.json) to `out_dir`; returns paths, table,
+    aggregates and notes (`claims`: PI against SCN and MLP, task by task, beside the paper's
+    with `paper`). `smooth`: the curves' smoothing window in env steps (None: `default_window`;
+    0: raw); `band`: one of BANDS; `random_scores`: the CSV of untrained-policy returns."""
+    runs = in_table_order(with_variant_labels([load_run(d) for d in run_dirs]))
+    notes = [n for r in runs for n in r.notes] + version_notes(runs)
+    for env in dict.fromkeys(r.env for r in runs):
+        lengths = {int(r.env_steps[-1]) if len(r.env_steps) else 0 for r in runs if r.env == env}
+        if len(lengths) > 1:
+            notes.append(
+                f"{env}: runs of unequal length ({', '.join(map(str, sorted(lengths)))} steps per seed); "
+                "each curve ends where its run does, and average rewards cover different spans"
+            )
+    out_dir = pathlib.Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    table = table_rows(runs, paper)
+    (out_dir / "table1.md").write_text(
+        markdown_table(table)
+        + "".join(f"\n{claim}\n" for claim in table.notes)
+        + "".join(f"\nNote: {n}\n" for n in notes)
+    )
+    with open(out_dir / "table1.csv", "w", newline="") as f:
+        csv.writer(f).writerows([table.header, *table.rows])
+    window = plot_learning_curves(runs, out_dir / "learning_curves.png", smooth, band)
+    policies = sorted(dict.fromkeys(r.policy for r in runs), key=policy_order)
+    aggregates, aggregate_notes = write_aggregates(
+        runs, out_dir, policies, paper_table(), colours(policies), random_scores
+    )
+    notes += aggregate_notes
+    return {
+        "aggregates": aggregates,
+        "evaluation": write_evaluation(runs, out_dir),
+        "smoothing_window": window,
+        "png": out_dir / "learning_curves.png",
+        "markdown": out_dir / "table1.md",
+        "csv": out_dir / "table1.csv",
+        "header": table.header,
+        "rows": table.rows,
+        "bold": table.bold,
+        "table": table,
+        "claims": table.notes,
+        "notes": notes,
+    }

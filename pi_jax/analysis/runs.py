@@ -1,0 +1,199 @@
+"""The runs a report compares: each run directory's learning curves and Table-1 metrics
+(`load_run`), and how a report labels and orders them (`policy_label`, `with_variant_labels`:
+"pi", "pi/acktr", "pi[lstm_layers=2]").
+
+A seed's learning curve is its `episode_return` column of metrics.csv against `env_steps`, carried
+forward over updates in which no episode finished (so that every seed has a value at every update
+once its first episode has ended).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import pathlib
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from pi_jax.config import PAPER_TASKS, POLICIES, Config, ConfigError, as_run
+from pi_jax.run.directory import load_run_config, read_metrics
+
+TABLE_POLICIES = ("pi", "scn", "mlp")
+"""The paper's Table-1 columns come first; other policies follow."""
+
+
+METRICS = {"average_reward": "average", "final_reward": "final"}
+
+
+@dataclasses.dataclass
+class RunCurves:
+    """One run's learning curves: `returns` [S, U] against `env_steps` [U] (per seed)."""
+
+    run_dir: pathlib.Path
+    env: str
+    policy: str
+    """The policy, and its learner where that is not PPO: "pi", "pi/acktr" (`policy_label`)."""
+    seeds: list[int]
+    env_steps: np.ndarray
+    returns: np.ndarray
+    """Carried-forward mean return of finished episodes; NaN before the first one."""
+    average_reward: dict[int, float]
+    """Mean of each seed's raw curve (updates that finished an episode), as in summary.json."""
+    final_reward: dict[int, float]
+    """From summary.json (last 10 finished episodes); NaN if the run has no summary."""
+    versions: dict[str, str] | None
+    """The library versions the run used (summary.json); None if not recorded."""
+    notes: list[str]
+    config: Config | None = None
+    """The run's config.yaml (`with_variant_labels` reads it)."""
+
+
+def carry_forward(values: np.ndarray) -> np.ndarray:
+    """[U] -> [U]: each NaN replaced by the latest finite value before it (NaN if none)."""
+    out = np.array(values, dtype=float)
+    last = math.nan
+    for i, v in enumerate(out):
+        if math.isnan(v):
+            out[i] = last
+        else:
+            last = v
+    return out
+
+
+def load_run(run_dir: str | pathlib.Path) -> RunCurves:
+    """Reads config.yaml, metrics.csv and (if present) summary.json of a run directory."""
+    run_dir = pathlib.Path(run_dir)
+    config = load_run_config(run_dir)
+    if not (run_dir / "metrics.csv").is_file():
+        raise ConfigError(f"{str(run_dir)!r} is not a pi_jax run directory (no metrics.csv)")
+    rows = read_metrics(run_dir)
+    notes = []
+    steps = sorted({int(r["env_steps"]) for r in rows})
+    seeds = sorted({int(r["seed"]) for r in rows})
+    missing = sorted(set(range(1, config.seeds + 1)) - set(seeds))
+    if missing:
+        notes.append(f"{run_dir.name}: no rows for seed(s) {', '.join(map(str, missing))}")
+    column = {s: i for i, s in enumerate(steps)}
+    raw = np.full((len(seeds), len(steps)), math.nan)
+    for r in rows:
+        if r["episodes"] > 0:
+            raw[seeds.index(int(r["seed"])), column[int(r["env_steps"])]] = r["episode_return"]
+    average = {s: float(np.nanmean(raw[i])) if np.isfinite(raw[i]).any() else math.nan for i, s in enumerate(seeds)}
+    if not rows or not np.isfinite(raw).any():
+        notes.append(f"{run_dir.name}: no training episode has finished yet")
+    final = {s: math.nan for s in seeds}
+    versions = None
+    summary_path = run_dir / "summary.json"
+    if summary_path.is_file():
+        summary = json.loads(summary_path.read_text())
+        per_seed = summary.get("per_seed", {})
+        final = {s: _number(per_seed.get(str(s), {}).get("final_reward")) for s in seeds}
+        versions = summary.get("versions")
+        if versions is None:
+            notes.append(f"{run_dir.name}: summary.json records no library versions")
+    else:
+        notes.append(f"{run_dir.name}: no summary.json (run still going or stopped abruptly); final reward left empty")
+    return RunCurves(
+        run_dir,
+        config.env,
+        policy_label(config.policy, config.algorithm),
+        seeds,
+        np.array(steps, dtype=float),
+        np.stack([carry_forward(r) for r in raw]) if len(seeds) else raw,
+        average,
+        final,
+        versions,
+        notes,
+        config,
+    )
+
+
+def version_notes(runs: Sequence[RunCurves]) -> list[str]:
+    """One note per library whose version differs between the runs that record versions."""
+    recorded = [r for r in runs if r.versions]
+    notes = []
+    for package in dict.fromkeys(p for r in recorded for p in r.versions):
+        used = {}
+        for run in recorded:
+            used.setdefault(run.versions.get(package, "not recorded"), []).append(run.run_dir.name)
+        if len(used) > 1:
+            notes.append(
+                f"runs used different {package} versions: "
+                + "; ".join(f"{version} ({', '.join(names)})" for version, names in sorted(used.items()))
+            )
+    return notes
+
+
+def _number(value: Any) -> float:
+    return math.nan if value is None else float(value)
+
+
+def in_table_order(runs: Sequence[RunCurves]) -> list[RunCurves]:
+    """Runs by task (the paper's tasks in its order, then the others as given), then by policy."""
+    tasks = list(dict.fromkeys((*PAPER_TASKS, *(r.env for r in runs))))
+    return sorted(runs, key=lambda r: (tasks.index(r.env), policy_order(r.policy)))
+
+
+def policy_label(policy: str, algorithm: str) -> str:
+    """How reports name a run's policy: "pi" for PPO (the paper's main algorithm), "pi/acktr" else.
+    `with_variant_labels` may add the config values that set a run apart: "pi[lstm_layers=2]"."""
+    return policy if algorithm == "ppo" else f"{policy}/{algorithm}"
+
+
+def label_parts(label: str) -> tuple[str, str, str]:
+    """ "pi/acktr[lstm_layers=2]" -> ("pi", "acktr", "lstm_layers=2"); missing parts are ""."""
+    name, _, variant = label.partition("[")
+    policy, _, algorithm = name.partition("/")
+    return policy, algorithm, variant.rstrip("]")
+
+
+NOT_A_VARIANT = frozenset(
+    {"env", "policy", "algorithm", "seeds", "total_steps", "updates_per_chunk", "checkpoint_every", "keep_checkpoints"}
+)
+"""Config keys that never name a variant: what the label already says, the run's length (a note
+of its own) and how often it is saved, which do not change what it learns."""
+
+
+def _value_text(value: Any) -> str:
+    """A config value as a label shows it: (64, 64) -> "64x64", 3e-4 -> "0.0003"."""
+    if isinstance(value, tuple):
+        return "x".join(map(str, value))
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _changed_keys(config: Config) -> dict[str, Any]:
+    """{key: value} where the config leaves its task's defaults (`as_run`: swimmer's default
+    backend is `generalized`), keys of NOT_A_VARIANT aside."""
+    defaults = as_run(Config().replace(env=config.env))
+    return {
+        f.name: getattr(config, f.name)
+        for f in dataclasses.fields(Config)
+        if f.name not in NOT_A_VARIANT and getattr(config, f.name) != getattr(defaults, f.name)
+    }
+
+
+def with_variant_labels(runs: Sequence[RunCurves]) -> list[RunCurves]:
+    """Runs of one policy label whose configs differ (an ablation: `pi` and `pi` with
+    lstm_layers=2) get the keys where they leave their task's defaults and the other runs of
+    the label do not all agree, "pi[lstm_layers=2]", so that each has its own column and curve;
+    a run at the defaults keeps the plain label, and so does a key every run of the label shares
+    (ACKTR's learning rate)."""
+    changes = [None if run.config is None else _changed_keys(run.config) for run in runs]
+    labelled = []
+    for run, changed in zip(runs, changes):
+        group = [c for other, c in zip(runs, changes) if other.policy == run.policy and c is not None]
+        shown = [k for k, v in (changed or {}).items() if any(c.get(k) != v for c in group)]
+        variant = ",".join(f"{k}={_value_text(changed[k])}" for k in shown)
+        labelled.append(dataclasses.replace(run, policy=f"{run.policy}[{variant}]") if variant else run)
+    return labelled
+
+
+def policy_order(label: str) -> tuple[int, int, str, str]:
+    """The paper's Table-1 policies first (pi, scn, mlp), then the others, each with PPO before
+    other learners and before its variants: legends and columns agree."""
+    policy, algorithm, variant = label_parts(label)
+    order = list(dict.fromkeys((*TABLE_POLICIES, *POLICIES)))
+    return (order.index(policy) if policy in order else len(order), bool(algorithm), algorithm, variant)
