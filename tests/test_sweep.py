@@ -20,9 +20,10 @@ from conftest import error_line, run_sweep
 from pi_jax import config as config_lib
 from pi_jax import train as train_command
 from pi_jax.config import ConfigError
+from pi_jax.jobs.grid import load_sweep
 from pi_jax.run.directory import exclusive, holder, read_metrics, saved_updates
 from pi_jax.run.watchdog import Watchdog
-from pi_jax.sweep import load_sweep, main
+from pi_jax.sweep import main
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 

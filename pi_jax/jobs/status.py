@@ -1,0 +1,153 @@
+"""What a cell's directory holds (`cell_status`: pending, running, interrupted, completed or
+diverged, with its progress and final reward), whether it may be continued (`check_config`),
+and what it needs next (`next_step`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import pathlib
+from collections.abc import Sequence
+
+from pi_jax import config as config_lib
+from pi_jax.config import ConfigError
+from pi_jax.jobs.grid import Cell
+from pi_jax.run.directory import LOCK_FILE, holder, load_run_config, read_metrics, saved_updates
+
+STATES = ("pending", "running", "interrupted", "completed", "diverged")
+
+
+@dataclasses.dataclass(frozen=True)
+class CellStatus:
+    state: str
+    """One of STATES."""
+    env_steps: int
+    """Env steps per seed with metrics written."""
+    final_reward: float
+    """Mean over seeds: the summary's final reward, or (unfinished) each seed's latest return."""
+    evaluated: bool
+    resumable: bool
+    """Holds a checkpoint to continue from."""
+    pid: int | None = None
+    """The process training it, when running."""
+
+
+def _has_files(run_dir: pathlib.Path) -> bool:
+    return run_dir.is_dir() and any(p.name != LOCK_FILE for p in run_dir.iterdir())
+
+
+def _read_summary(run_dir: pathlib.Path) -> dict | None:
+    try:
+        return json.loads((run_dir / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _progress(run_dir: pathlib.Path) -> tuple[int, float]:
+    """(env steps per seed, mean over seeds of each seed's latest return) from metrics.csv."""
+    try:
+        rows = read_metrics(run_dir)
+    except (OSError, ValueError, KeyError):
+        return 0, math.nan
+    latest = {}
+    for row in rows:
+        if not math.isnan(row["episode_return"]):
+            latest[row["seed"]] = row["episode_return"]
+    steps = int(max((row["env_steps"] for row in rows), default=0))
+    return steps, (sum(latest.values()) / len(latest) if latest else math.nan)
+
+
+def cell_status(cell: Cell) -> CellStatus:
+    """What the cell's directory holds now."""
+    run_dir = cell.run_dir
+    pid = holder(run_dir)
+    if not _has_files(run_dir):
+        return CellStatus("running" if pid else "pending", 0, math.nan, False, False, pid)
+    steps, latest = _progress(run_dir)
+    summary = _read_summary(run_dir)
+    resumable = bool(saved_updates(run_dir))
+    evaluated = (run_dir / "eval.json").is_file()
+    if pid is not None:
+        return CellStatus("running", steps, latest, evaluated, resumable, pid)
+    if summary is not None and summary.get("status") == "diverged":
+        return CellStatus("diverged", steps, _final(summary), evaluated, resumable)
+    if (
+        summary is not None
+        and summary.get("status") == "completed"
+        and summary.get("env_steps_per_seed", 0) >= cell.config.env_steps_per_seed
+    ):
+        return CellStatus("completed", steps, _final(summary), evaluated, resumable)
+    return CellStatus("interrupted", steps, latest, evaluated, resumable)
+
+
+def _final(summary: dict) -> float:
+    value = (summary.get("mean") or {}).get("final_reward")
+    return math.nan if value is None else float(value)
+
+
+def check_config(cell: Cell) -> None:
+    """ConfigError if the cell's directory holds a run of another config."""
+    if not (cell.run_dir / "config.yaml").is_file():
+        return
+    from pi_jax.train import first_conflict  # the rule of train.py --resume: only total_steps may change
+
+    saved = load_run_config(cell.run_dir)
+    key = first_conflict(saved, cell.config, config_lib.FIELDS)
+    if key:
+        raise ConfigError(
+            f"cell {cell.name}: {str(cell.run_dir)!r} holds a run with {key}={getattr(saved, key)!r}, "
+            f"but the sweep asks for {key}={getattr(cell.config, key)!r}; "
+            "move that directory away or change the sweep's 'out'"
+        )
+
+
+def next_step(cell: Cell, status: CellStatus) -> str | None:
+    """What running the cell does now: train, resume, restart, evaluate, or None (nothing)."""
+    if status.state == "pending":
+        return "train"
+    if status.state == "interrupted":
+        return "resume" if status.resumable else "restart"
+    if status.state == "completed" and not status.evaluated:
+        return "evaluate"
+    return None
+
+
+# ----------------------------------------------------------------------------- the job
+
+
+def status_table(cells: Sequence[Cell]) -> str:
+    """A table of every cell: state, env steps per seed done/target, final reward so far, eval."""
+    rows = [("cell", "state", "env steps/seed", "final reward", "eval")]
+    statuses = [cell_status(cell) for cell in cells]  # each reads the cell's metrics.csv: once
+    for cell, status in zip(cells, statuses):
+        state = status.state + (f" (pid {status.pid})" if status.state == "running" else "")
+        reward = "-" if math.isnan(status.final_reward) else f"{status.final_reward:.1f}"
+        rows.append(
+            (
+                cell.name,
+                state,
+                f"{status.env_steps:,}/{cell.config.env_steps_per_seed:,}",
+                reward,
+                "yes" if status.evaluated else "-",
+            )
+        )
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    lines = [
+        "  ".join(text.ljust(w) if i < 2 else text.rjust(w) for i, (text, w) in enumerate(zip(row, widths)))
+        for row in rows
+    ]
+    counts = {s: sum(status.state == s for status in statuses) for s in STATES}
+    return "\n".join(lines + ["", ", ".join(f"{n} {s}" for s, n in counts.items() if n)])
+
+
+def planned(cells: Sequence[Cell]) -> list[tuple[Cell, str]]:
+    """(cell, next step) of every cell that has something to do, in the sweep's order."""
+    out = []
+    for cell in cells:
+        status = cell_status(cell)
+        step = None if status.state == "running" else next_step(cell, status)
+        if step is not None:
+            out.append((cell, step))
+    return out
