@@ -49,4 +49,4 @@ lock:
 		--custom-compile-command "make lock" --output-file $(LOCK)
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build

@@ -355,3 +355,12 @@ def validated(config: Config) -> Config:
     for name in ("entropy_coef", "value_coef"):
         _check(getattr(c, name) >= 0, f"{name} must be non-negative, got {getattr(c, name)}")
     return c
+
+
+RESUMABLE_CHANGES = ("total_steps",)
+"""Keys that may differ from a run's saved config when it is resumed."""
+
+
+def first_conflict(a: Config, b: Config, keys) -> str | None:
+    """The first of `keys` (other than RESUMABLE_CHANGES) on which two configs differ."""
+    return next((k for k in keys if k not in RESUMABLE_CHANGES and getattr(a, k) != getattr(b, k)), None)

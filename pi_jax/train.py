@@ -9,7 +9,7 @@ import pathlib
 import sys
 
 from pi_jax import config as config_lib
-from pi_jax.config import ConfigError, step_count
+from pi_jax.config import ConfigError, first_conflict, step_count
 from pi_jax.errors import UserError, exit_with_error
 from pi_jax.run.directory import default_run_dir, load_run_config
 
@@ -83,15 +83,6 @@ def config_from_args(args: argparse.Namespace) -> config_lib.Config:
     """The preset, then the flags, then --set overrides; validated once."""
     preset = args.config or ALGORITHM_PRESETS.get(args.algo, DEFAULT_PRESET)
     return config_lib.from_dict(requested_values(args), base=config_lib.load(preset))
-
-
-RESUMABLE_CHANGES = ("total_steps",)
-"""Keys that may differ from a run's saved config when it is resumed."""
-
-
-def first_conflict(a: config_lib.Config, b: config_lib.Config, keys) -> str | None:
-    """The first of `keys` (other than RESUMABLE_CHANGES) on which two configs differ."""
-    return next((k for k in keys if k not in RESUMABLE_CHANGES and getattr(a, k) != getattr(b, k)), None)
 
 
 def resume_config(args: argparse.Namespace, run_dir: pathlib.Path) -> config_lib.Config:

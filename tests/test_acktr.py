@@ -139,14 +139,20 @@ def test_interrupt_and_resume_equals_one_go_bitwise(acktr_tiny_run, tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("policy", ["pi", "mlp"])
 def test_acktr_learns_inverted_pendulum(policy, tmp_path):
-    """An untrained policy keeps the pole up for about 5 steps; ACKTR must do far better."""
+    """An untrained policy keeps the pole up for about 5 steps; ACKTR must do far better. Four
+    seeds in one program, judged by their median and their worst learning curve: one seed's
+    final reward moves by hundreds with the CPU's float rounding (measured: 117 to 968 for `pi`
+    and 142 to 1000 for `mlp` over seeds 1-4, medians 286 and 349; mean rewards over the whole
+    run 93 to 235)."""
     from pi_jax.run.experiment import train
 
     config = config_lib.load("acktr").replace(
-        env="inverted_pendulum", policy=policy, seeds=1, total_steps=100_000, num_envs=16, updates_per_chunk=10
+        env="inverted_pendulum", policy=policy, seeds=4, total_steps=100_000, num_envs=16, updates_per_chunk=10
     )
     _, summary = train(config, tmp_path / "run", progress=False, tensorboard=False)
-    assert summary["per_seed"]["1"]["final_reward"] > 200, summary
+    seeds = summary["per_seed"].values()
+    assert np.median([s["final_reward"] for s in seeds]) > 100, summary
+    assert min(s["average_reward"] for s in seeds) > 30, summary
 
 
 @pytest.mark.slow

@@ -1,7 +1,5 @@
 """The compiled program: recurrent consistency, seeds under vmap, determinism, learning."""
 
-import math
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -109,14 +107,17 @@ def test_the_init_program_trains_exactly_as_an_optimised_build_of_init(single_se
 
 
 def test_pi_learns_inverted_pendulum(tmp_path):
-    """A random policy keeps the pole up for about 5 steps; PPO with `pi` must do far better."""
+    """A random policy keeps the pole up for about 5 steps; PPO with `pi` must do far better. Four
+    seeds in one program, judged by their median and their worst learning curve, so that the
+    CPU's float rounding (runs agree to about 7 digits across machines, then drift apart) cannot
+    decide it (measured: final rewards 667 to 978 over seeds 1-4)."""
     from pi_jax import config as config_lib
 
     config = config_lib.from_dict(
         {
             "env": "inverted_pendulum",
             "policy": "pi",
-            "seeds": 1,
+            "seeds": 4,
             "total_steps": 40_000,
             "num_envs": 16,
             "rollout_length": 64,
@@ -127,9 +128,9 @@ def test_pi_learns_inverted_pendulum(tmp_path):
         }
     )
     _, summary = train(config, tmp_path / "run", progress=False, tensorboard=False)
-    first_returns = summary["per_seed"]["1"]
-    assert first_returns["final_reward"] > 200, summary
-    assert not math.isnan(first_returns["average_reward"])
+    seeds = summary["per_seed"].values()
+    assert np.median([s["final_reward"] for s in seeds]) > 300, summary
+    assert min(s["average_reward"] for s in seeds) > 30, summary
 
 
 def test_seeds_acting_in_one_batch_equal_seeds_acting_in_turn(tiny_config, tiny_run):

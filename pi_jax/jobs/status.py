@@ -91,10 +91,8 @@ def check_config(cell: Cell) -> None:
     """ConfigError if the cell's directory holds a run of another config."""
     if not (cell.run_dir / "config.yaml").is_file():
         return
-    from pi_jax.train import first_conflict  # the rule of train.py --resume: only total_steps may change
-
     saved = load_run_config(cell.run_dir)
-    key = first_conflict(saved, cell.config, config_lib.FIELDS)
+    key = config_lib.first_conflict(saved, cell.config, config_lib.FIELDS)  # the rule of --resume
     if key:
         raise ConfigError(
             f"cell {cell.name}: {str(cell.run_dir)!r} holds a run with {key}={getattr(saved, key)!r}, "
