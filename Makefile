@@ -31,16 +31,16 @@ lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
-# The README's results: the reports of the committed runs (docs/table1, docs/acktr and, once
-# its cells are in, docs/ablations), their tables copied into README.md's generated blocks
-# (tests/test_generated_blocks.py checks them).
+# The results: the reports of the committed runs (docs/table1, docs/acktr, docs/ablations), their
+# tables copied into the generated blocks of README.md (Table 1 and its aggregate) and of
+# docs/results.md (every campaign); tests/test_generated_blocks.py checks them.
 ABLATIONS = $(wildcard results/ablations/*)
 results: setup
-	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme README.md
+	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme README.md --readme docs/results.md
 	$(BIN)/python -m pi_jax.report results/table1/hopper-pi results/table1/hopper-mlp results/acktr/* \
-		--out docs/acktr --readme README.md
+		--out docs/acktr --readme docs/results.md
 	$(if $(ABLATIONS),$(BIN)/python -m pi_jax.report results/table1/hopper-pi results/table1/walker2d-pi $(ABLATIONS) \
-		--out docs/ablations --readme README.md)
+		--out docs/ablations --readme docs/results.md)
 
 # Re-resolve the lock from pyproject.toml's ranges (the latest versions they allow,
 # for every platform and Python >= 3.11). Needs uv (`pip install uv`).

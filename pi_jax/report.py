@@ -1,7 +1,7 @@
 """Learning curves and a Table-1 report from run directories.
 
     python -m pi_jax.report RUN_DIR [RUN_DIR ...] [--out DIR] [--paper] [--smooth STEPS] [--band std|iqm]
-                            [--readme FILE]
+                            [--readme FILE ...]
 
 writes DIR/learning_curves.png (one panel per env, one colour per policy: each seed's
 curve smoothed, then the mean over seeds as a line and +- one standard deviation over
@@ -17,7 +17,7 @@ and counts, metric by metric, the tasks on which PI beats SCN and MLP in both.
 In the markdown table, PI's value is in bold where it beats every other policy shown.
 Runs of one policy whose configs differ (an ablation) are labelled by the keys they change,
 "pi[lstm_layers=2]" (`with_variant_labels`).
-`--readme FILE` copies the new table1.md and aggregate.md into FILE's generated blocks
+`--readme FILE` (as often as needed) copies the new tables into FILE's generated blocks
 (pi_jax.analysis.generated_blocks), so that a document's results are always the report's.
 
 The pieces are in pi_jax.analysis: `runs` (reading and labelling runs), `tables`, `claims`,
@@ -46,7 +46,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--readme",
         metavar="FILE",
-        help="also copy the new tables into FILE's '<!-- generated from OUT/... -->' blocks",
+        action="append",
+        default=[],
+        help="also copy the new tables into FILE's '<!-- generated from OUT/... -->' blocks (may be repeated)",
     )
     parser.add_argument(
         "--smooth",
@@ -65,12 +67,13 @@ def main(argv: list[str] | None = None) -> int:
         smooth = None if args.smooth is None else float(step_count(args.smooth, "--smooth"))
         if smooth is not None and smooth < 0:
             raise ConfigError(f"--smooth must be 0 or more env steps, got {args.smooth!r}")
-        if args.readme and not pathlib.Path(args.readme).is_file():
-            raise UserError(f"--readme: no such file: {args.readme}")
+        for document in args.readme:
+            if not pathlib.Path(document).is_file():
+                raise UserError(f"--readme: no such file: {document}")
         result = write_report(args.run_dirs, args.out, paper=args.paper, smooth=smooth, band=args.band)
         tables = {result["markdown"]} | ({pathlib.Path(args.out) / "aggregate.md"} if result["aggregates"] else set())
         tables |= {result["evaluation"]} if result["evaluation"] else set()
-        refreshed = generated_blocks.refresh(args.readme, tables) if args.readme else []
+        refreshed = {document: generated_blocks.refresh(document, tables) for document in args.readme}
     except UserError as error:
         exit_with_error(parser, error)
     print(markdown_table(result["table"]), end="")
@@ -85,8 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     if result["evaluation"]:
         written.append(result["evaluation"])
     print("written: " + ", ".join(map(str, written)))
-    if refreshed:
-        print(f"refreshed in {args.readme}: " + ", ".join(refreshed))
+    for document, blocks in refreshed.items():
+        print(f"refreshed in {document}: " + ", ".join(blocks))
     return 0
 
 

@@ -59,8 +59,15 @@ def test_a_missing_source_or_block_is_refused_and_nothing_is_written(document):
         generated_blocks.refresh(document.parent / "missing.md")
 
 
-def test_the_readme_shows_the_committed_reports():
+@pytest.mark.parametrize(
+    ("document", "shown"),
+    [
+        ("README.md", ["docs/table1/table1.md", "docs/table1/aggregate.md"]),
+        ("docs/results.md", ["table1/table1.md", "table1/aggregate.md", "acktr/table1.md", "ablations/table1.md"]),
+    ],
+)
+def test_the_documents_show_the_committed_reports(document, shown):
     """Regenerate with `make results` when this fails."""
-    readme = ROOT / "README.md"
-    assert "docs/table1/table1.md" in generated_blocks.blocks(readme.read_text())
-    assert generated_blocks.stale_blocks(readme) == []
+    path = ROOT / document
+    assert set(shown) <= set(generated_blocks.blocks(path.read_text()))
+    assert generated_blocks.stale_blocks(path) == []

@@ -175,3 +175,20 @@ def test_report_smoothing_window_is_set_by_smooth(tiny_run, tmp_path, capsys):
     assert "--smooth expects a whole number of env steps" in error_line(
         report_main, [str(run), "--smooth", "x"], capsys
     )
+
+
+@pytest.mark.slow
+def test_report_refreshes_the_blocks_of_every_readme_given(tiny_run, tmp_path, capsys):
+    """`--readme` may be given once per document; each gets the new table in its own blocks."""
+    out = tmp_path / "report"
+    front = tmp_path / "README.md"
+    front.write_text("<!-- generated from report/table1.md -->\nold\n<!-- end generated -->\n")
+    page = tmp_path / "docs" / "results.md"
+    page.parent.mkdir()
+    page.write_text("Text.\n<!-- generated from ../report/table1.md -->\nold\n<!-- end generated -->\n")
+    assert report_main([str(tiny_run[0]), "--out", str(out), "--readme", str(front), "--readme", str(page)]) == 0
+    table = (out / "table1.md").read_text()
+    assert front.read_text() == f"<!-- generated from report/table1.md -->\n{table}<!-- end generated -->\n"
+    assert page.read_text().endswith(f"\n{table}<!-- end generated -->\n")
+    assert f"refreshed in {page}: ../report/table1.md" in capsys.readouterr().out
+    assert "--readme: no such file" in error_line(report_main, [str(tiny_run[0]), "--readme", "nowhere.md"], capsys)
