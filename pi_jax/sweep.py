@@ -1,19 +1,10 @@
 """`python -m pi_jax.sweep SWEEP`: a grid of training runs, each an ordinary run directory.
 
-A sweep file (YAML; a name such as `table1` means `configs/sweeps/table1.yaml`):
-
-    base: paper              # the preset (or config file) every cell starts from
-    out: results/table1      # one run directory per cell in here
-    seeds: 5                 # seeds per cell (default: the base's)
-    steps: 2e6               # env steps per seed (default: the base's)
-    set: {num_envs: 32}      # config keys fixed for every cell (optional)
-    grid:                    # every combination of these; a list of such
-      env: [hopper, walker2d]    # mappings is the union of their grids
-      policy: [pi, mlp]
-
-Cell `<out>/<env>-<policy>[-<algorithm>][-<key>=<value>...]` (every grid key other than
-env and policy is named) holds exactly what `python train.py` writes for that config, then
-`eval.json` from `python -m pi_jax.evaluate`. The same command again skips completed cells,
+A sweep file (YAML; a name such as `table1` means `configs/sweeps/table1.yaml`) names a base
+preset, a grid of config values, the seeds, the steps and an output folder (its format:
+pi_jax.jobs.grid). Cell `<out>/<env>-<policy>[-<algorithm>][-<key>=<value>...]` (every grid
+key other than env and policy is named) holds exactly what `python train.py` writes for that
+config, then `eval.json` from `python -m pi_jax.evaluate`. The same command again skips completed cells,
 continues interrupted ones from their latest checkpoint, restarts nothing that finished, and
 refuses (exit 2, before anything runs) a cell whose directory holds a run of another config.
 
