@@ -19,8 +19,10 @@ setup: $(BIN)/.installed
 train: setup
 	$(BIN)/python train.py --env hopper --policy pi --seeds 5
 
+# Two processes (pytest-xdist), each given whole files (their shared fixtures compile once), the
+# slowest first (tests/conftest.py): a 2-core machine's both cores stay busy.
 test: setup
-	$(BIN)/python -m pytest -q --durations=10
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile --durations=10
 
 # The edit loop: every test that neither compiles MJX nor starts a subprocess (seconds).
 test-fast: setup

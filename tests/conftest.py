@@ -20,10 +20,50 @@ from pi_jax import config as config_lib  # noqa: E402
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
+SLOWEST_FILES = (
+    "test_acktr.py",
+    "test_sweep_stops.py",
+    "test_trainer.py",
+    "test_resume.py",
+    "test_sweep_slurm.py",
+    "test_sweep.py",
+    "test_bench.py",
+    "test_report_and_notebook.py",
+    "test_load_policy.py",
+    "test_cli.py",
+    "test_physics_check.py",
+)
+"""The test files that take longest (`make test` prints the slowest tests), slowest first."""
+
+
+def pytest_collection_modifyitems(items):
+    """Runs the slowest files first. `make test` runs the suite on two processes (pytest-xdist,
+    `-n 2 --dist loadfile`), which hand out whole files in this order; slowest first, the two
+    finish together instead of one waiting on a long file dealt out last."""
+    rank = {name: i for i, name in enumerate(SLOWEST_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest as collected
+
+
 def run_sweep(*args, env=None, timeout=900) -> subprocess.CompletedProcess:
     """`python -m pi_jax.sweep ARGS` from the repository's root, its output captured."""
     command = [sys.executable, "-m", "pi_jax.sweep", *map(str, args)]
     return subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def write_sweep(path: pathlib.Path, **spec) -> pathlib.Path:
+    """A sweep file at `path` holding `spec`."""
+    import yaml
+
+    path.write_text(yaml.safe_dump(spec, sort_keys=False))
+    return path
+
+
+def metric_rows(run_dir: pathlib.Path) -> list[tuple]:
+    """metrics.csv without its wall-clock column, as text (so equal means bitwise equal)."""
+    import csv
+
+    with open(run_dir / "metrics.csv", newline="") as f:
+        return [tuple(v for k, v in row.items() if k != "wall_seconds") for row in csv.DictReader(f)]
 
 
 def error_line(main, argv, capsys) -> str:

@@ -23,7 +23,7 @@ def test_bench_runs_on_a_tiny_size_and_writes_json(tmp_path, capsys):
         "--physics-steps",
         "4",
         "--groups",
-        "4",
+        "8",  # all 8 envs in one batch, beside the trainer's layout: two physics programs to compile
         "--set",
         "max_ls_iterations=4",
         "--out",
@@ -32,7 +32,7 @@ def test_bench_runs_on_a_tiny_size_and_writes_json(tmp_path, capsys):
     assert main(argv) == 0
     result = json.loads(out.read_text())
     split = " on 2 devices" if result["devices"] == 2 else ""
-    assert set(result["physics_env_steps_per_second"]) == {"1x8", "2x4", f"2x4{split}"}
+    assert set(result["physics_env_steps_per_second"]) == {"1x8", f"2x4{split}"}
     assert result["trainer_layout"] == f"2x4{split}"
     assert result["trainer"]["env_steps_per_second"] > 0 and result["trainer"]["compile_seconds"] > 0
     assert result["ls_iterations"] == 4  # the --set override reached the physics

@@ -5,17 +5,11 @@ The runs go through submitit's local executor for real: each cell is a `train.py
 after the first).
 """
 
-import csv
 import os
 import pathlib
-import signal
-import subprocess
-import sys
-import time
 
 import pytest
-import yaml
-from conftest import error_line, run_sweep
+from conftest import error_line, run_sweep, write_sweep
 
 from pi_jax import config as config_lib
 from pi_jax import train as train_command
@@ -28,18 +22,7 @@ from pi_jax.sweep import main
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
-def write_sweep(path: pathlib.Path, **spec) -> pathlib.Path:
-    path.write_text(yaml.safe_dump(spec, sort_keys=False))
-    return path
-
-
 sweep = run_sweep
-
-
-def metric_rows(run_dir: pathlib.Path) -> list[tuple]:
-    """metrics.csv without its wall-clock column, as text (so equal means bitwise equal)."""
-    with open(run_dir / "metrics.csv", newline="") as f:
-        return [tuple(v for k, v in row.items() if k != "wall_seconds") for row in csv.DictReader(f)]
 
 
 # ------------------------------------------------------------------ sweep files, no training
@@ -187,7 +170,7 @@ def test_the_run_lock_names_its_holder_and_is_released(tmp_path):
 
 @pytest.fixture(scope="module")
 def tiny_grid(tmp_path_factory):
-    """configs/sweeps/tiny.yaml (pi and mlp x checkpoint_every 1 and 2) run to the end once."""
+    """configs/sweeps/tiny.yaml (pi with checkpoint_every 1, mlp with 2) run to the end once."""
     out = tmp_path_factory.mktemp("sweep") / "tiny"
     result = sweep("tiny", "--out", out)
     return out, result
@@ -198,7 +181,10 @@ def test_a_grid_runs_every_cell_to_a_complete_evaluated_run(tiny_grid):
     out, result = tiny_grid
     assert result.returncode == 0, result.stdout + result.stderr
     cells = load_sweep("tiny", out=str(out)).cells
-    assert len(cells) == 4
+    assert [cell.name for cell in cells] == [
+        "inverted_pendulum-pi-checkpoint_every=1",
+        "inverted_pendulum-mlp-checkpoint_every=2",
+    ]
     for cell in cells:
         run = cell.run_dir
         assert {"config.yaml", "metrics.csv", "summary.json", "eval.json"} <= {p.name for p in run.iterdir()}
@@ -206,8 +192,8 @@ def test_a_grid_runs_every_cell_to_a_complete_evaluated_run(tiny_grid):
         rows = read_metrics(run)
         assert len(rows) == cell.config.num_updates * cell.config.seeds
         assert saved_updates(run)[-1] == cell.config.num_updates
-    assert result.stdout.count(": completed") == 4
-    assert "4 completed" in result.stdout
+    assert result.stdout.count(": completed") == 2
+    assert "2 completed" in result.stdout
 
 
 @pytest.mark.slow
@@ -219,7 +205,7 @@ def test_the_same_command_again_runs_nothing_and_status_shows_each_cell(tiny_gri
     assert again.returncode == 0, again.stderr
     assert [p.stat().st_mtime_ns for p in metrics] == before
     dry = sweep("tiny", "--out", out, "--dry-run")
-    assert "0 of 4 cells to run" in dry.stdout
+    assert "0 of 2 cells to run" in dry.stdout
     status = sweep("tiny", "--out", out, "--status")
     lines = status.stdout.splitlines()
     assert lines[0].split() == ["cell", "state", "env", "steps/seed", "final", "reward", "eval"]
@@ -253,77 +239,3 @@ def test_a_locked_run_directory_is_refused_by_train(tiny_grid, capsys):
     with exclusive(run):
         err = error_line(train_command.main, ["--resume", str(run), "--steps", "512", "--no-progress"], capsys)
     assert f"is being trained by another process (pid {os.getpid()})" in err
-
-
-STOPPED_SPEC = dict(base="tiny", steps=64 * 48, set={"checkpoint_every": 2}, grid={"policy": ["pi"]})
-"""A cell of 48 tiny updates, checkpointed every 2: long enough to be stopped in the middle."""
-
-
-@pytest.fixture(scope="module")
-def never_stopped(tmp_path_factory) -> pathlib.Path:
-    """The STOPPED_SPEC cell run through without a stop: the metrics a stopped one must end with."""
-    folder = tmp_path_factory.mktemp("never_stopped")
-    path = write_sweep(folder / "whole.yaml", out=str(folder / "whole"), **STOPPED_SPEC)
-    result = sweep(path)
-    assert result.returncode == 0, result.stdout + result.stderr
-    return folder / "whole" / "inverted_pendulum-pi"
-
-
-def start_sweep_and_freeze_its_run(path: pathlib.Path, run: pathlib.Path, *options) -> tuple[subprocess.Popen, int]:
-    """Starts `python -m pi_jax.sweep PATH`, waits for the run's first checkpoint and freezes
-    (SIGSTOP) the process training it, wherever it is; (the sweep, the frozen pid)."""
-    process = subprocess.Popen(
-        [sys.executable, "-m", "pi_jax.sweep", str(path), *options],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    deadline = time.monotonic() + 600
-    while not saved_updates(run) and process.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.005)
-    pid = holder(run)
-    assert pid, "the cell finished or never started before it could be stopped"
-    os.kill(pid, signal.SIGSTOP)
-    return process, pid
-
-
-def assert_metrics_of_a_run_never_stopped(run: pathlib.Path, never_stopped: pathlib.Path) -> None:
-    rows = metric_rows(run)
-    keys = [(row[0], row[2]) for row in rows]  # (update, seed)
-    assert len(keys) == len(set(keys)) == 48 * 2
-    assert rows == metric_rows(never_stopped)
-
-
-@pytest.mark.slow
-def test_a_cell_killed_with_sigkill_continues_from_its_checkpoint(tmp_path, never_stopped):
-    """SIGKILL leaves no chance to save: the next invocation resumes from the last checkpoint
-    and the run ends with the metrics of a run that was never stopped, row for row."""
-    killed = write_sweep(tmp_path / "killed.yaml", out=str(tmp_path / "killed"), **STOPPED_SPEC)
-    run = tmp_path / "killed" / "inverted_pendulum-pi"
-    first, pid = start_sweep_and_freeze_its_run(killed, run, "--stall-min", "0")
-    os.kill(pid, signal.SIGKILL)
-    output, _ = first.communicate(timeout=120)
-    assert first.returncode == 1, output
-    assert "inverted_pendulum-pi: failed" in output
-    status = sweep(killed, "--status").stdout
-    assert "inverted_pendulum-pi  interrupted" in status
-
-    assert sweep(killed).returncode == 0
-    assert_metrics_of_a_run_never_stopped(run, never_stopped)
-
-
-@pytest.mark.slow
-def test_a_stalled_training_process_is_killed_and_the_cell_continues_in_the_same_sweep(tmp_path, never_stopped):
-    """A frozen process stands for XLA's CPU hang (alive, every thread idle, no metrics): the
-    watchdog kills it once its metrics have not grown for --stall-min, and the same sweep
-    resumes the cell to the metrics of a run that was never stopped."""
-    stalled = write_sweep(tmp_path / "stalled.yaml", out=str(tmp_path / "stalled"), **STOPPED_SPEC)
-    run = tmp_path / "stalled" / "inverted_pendulum-pi"
-    process, pid = start_sweep_and_freeze_its_run(stalled, run, "--stall-min", "0.5")
-    output, _ = process.communicate(timeout=600)
-    assert process.returncode == 0, output
-    log = "".join(p.read_text() for p in (tmp_path / "stalled" / ".submitit").glob("*_log.out"))
-    assert f"killed the training process (pid {pid}); continuing from its last checkpoint (stall 1 of at most 3)" in log
-    assert "; stalled once, killed and continued from its last checkpoint; log: " in output
-    assert_metrics_of_a_run_never_stopped(run, never_stopped)

@@ -1,6 +1,6 @@
-# A 2 x 2 sweep of the tiny preset: seconds per cell after compile (tests, smoke runs).
+# Two cells of the tiny preset, a union of two grids: seconds per cell after compile (tests, smoke runs).
 base: tiny
 out: runs/sweep-tiny
 grid:
-  policy: [pi, mlp]
-  checkpoint_every: [1, 2]
+  - {policy: [pi], checkpoint_every: [1]}
+  - {policy: [mlp], checkpoint_every: [2]}

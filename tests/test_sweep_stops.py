@@ -1,0 +1,92 @@
+"""python -m pi_jax.sweep when a cell's training process dies or stalls: the same sweep (or the
+same command again) continues the cell from its checkpoint to the metrics of a run that was never
+stopped. Real runs of the tiny preset through submitit's local executor."""
+
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from conftest import metric_rows, run_sweep, write_sweep
+
+from pi_jax.run.directory import holder, saved_updates
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+sweep = run_sweep
+
+
+STOPPED_SPEC = dict(base="tiny", steps=64 * 48, set={"checkpoint_every": 2}, grid={"policy": ["pi"]})
+"""A cell of 48 tiny updates, checkpointed every 2: long enough to be stopped in the middle."""
+
+
+@pytest.fixture(scope="module")
+def never_stopped(tmp_path_factory) -> pathlib.Path:
+    """The STOPPED_SPEC cell run through without a stop: the metrics a stopped one must end with."""
+    folder = tmp_path_factory.mktemp("never_stopped")
+    path = write_sweep(folder / "whole.yaml", out=str(folder / "whole"), **STOPPED_SPEC)
+    result = sweep(path)
+    assert result.returncode == 0, result.stdout + result.stderr
+    return folder / "whole" / "inverted_pendulum-pi"
+
+
+def start_sweep_and_freeze_its_run(path: pathlib.Path, run: pathlib.Path, *options) -> tuple[subprocess.Popen, int]:
+    """Starts `python -m pi_jax.sweep PATH`, waits for the run's first checkpoint and freezes
+    (SIGSTOP) the process training it, wherever it is; (the sweep, the frozen pid)."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "pi_jax.sweep", str(path), *options],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    deadline = time.monotonic() + 600
+    while not saved_updates(run) and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+    pid = holder(run)
+    assert pid, "the cell finished or never started before it could be stopped"
+    os.kill(pid, signal.SIGSTOP)
+    return process, pid
+
+
+def assert_metrics_of_a_run_never_stopped(run: pathlib.Path, never_stopped: pathlib.Path) -> None:
+    rows = metric_rows(run)
+    keys = [(row[0], row[2]) for row in rows]  # (update, seed)
+    assert len(keys) == len(set(keys)) == 48 * 2
+    assert rows == metric_rows(never_stopped)
+
+
+@pytest.mark.slow
+def test_a_cell_killed_with_sigkill_continues_from_its_checkpoint(tmp_path, never_stopped):
+    """SIGKILL leaves no chance to save: the next invocation resumes from the last checkpoint
+    and the run ends with the metrics of a run that was never stopped, row for row."""
+    killed = write_sweep(tmp_path / "killed.yaml", out=str(tmp_path / "killed"), **STOPPED_SPEC)
+    run = tmp_path / "killed" / "inverted_pendulum-pi"
+    first, pid = start_sweep_and_freeze_its_run(killed, run, "--stall-min", "0")
+    os.kill(pid, signal.SIGKILL)
+    output, _ = first.communicate(timeout=120)
+    assert first.returncode == 1, output
+    assert "inverted_pendulum-pi: failed" in output
+    status = sweep(killed, "--status").stdout
+    assert "inverted_pendulum-pi  interrupted" in status
+
+    assert sweep(killed).returncode == 0
+    assert_metrics_of_a_run_never_stopped(run, never_stopped)
+
+
+@pytest.mark.slow
+def test_a_stalled_training_process_is_killed_and_the_cell_continues_in_the_same_sweep(tmp_path, never_stopped):
+    """A frozen process stands for XLA's CPU hang (alive, every thread idle, no metrics): the
+    watchdog kills it once its metrics have not grown for --stall-min, and the same sweep
+    resumes the cell to the metrics of a run that was never stopped."""
+    stalled = write_sweep(tmp_path / "stalled.yaml", out=str(tmp_path / "stalled"), **STOPPED_SPEC)
+    run = tmp_path / "stalled" / "inverted_pendulum-pi"
+    process, pid = start_sweep_and_freeze_its_run(stalled, run, "--stall-min", "0.5")
+    output, _ = process.communicate(timeout=600)
+    assert process.returncode == 0, output
+    log = "".join(p.read_text() for p in (tmp_path / "stalled" / ".submitit").glob("*_log.out"))
+    assert f"killed the training process (pid {pid}); continuing from its last checkpoint (stall 1 of at most 3)" in log
+    assert "; stalled once, killed and continued from its last checkpoint; log: " in output
+    assert_metrics_of_a_run_never_stopped(run, never_stopped)
