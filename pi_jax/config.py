@@ -18,6 +18,8 @@ import yaml
 from pi_jax.errors import UserError, first_line
 
 CONFIG_DIR = pathlib.Path(__file__).resolve().parent.parent / "configs"
+DATA_DIR = pathlib.Path(__file__).resolve().parent / "data"
+"""The data files the package ships: the paper's Table 1, the random-policy scores."""
 
 TASKS = (
     "ant",

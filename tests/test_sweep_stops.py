@@ -10,13 +10,9 @@ import sys
 import time
 
 import pytest
-from conftest import metric_rows, run_sweep, write_sweep
+from conftest import ROOT, metric_rows, run_sweep, write_sweep
 
 from pi_jax.run.directory import holder, saved_updates
-
-ROOT = pathlib.Path(__file__).resolve().parent.parent
-sweep = run_sweep
-
 
 STOPPED_SPEC = dict(base="tiny", steps=64 * 48, set={"checkpoint_every": 2}, grid={"policy": ["pi"]})
 """A cell of 48 tiny updates, checkpointed every 2: long enough to be stopped in the middle."""
@@ -27,7 +23,7 @@ def never_stopped(tmp_path_factory) -> pathlib.Path:
     """The STOPPED_SPEC cell run through without a stop: the metrics a stopped one must end with."""
     folder = tmp_path_factory.mktemp("never_stopped")
     path = write_sweep(folder / "whole.yaml", out=str(folder / "whole"), **STOPPED_SPEC)
-    result = sweep(path)
+    result = run_sweep(path)
     assert result.returncode == 0, result.stdout + result.stderr
     return folder / "whole" / "inverted_pendulum-pi"
 
@@ -69,10 +65,10 @@ def test_a_cell_killed_with_sigkill_continues_from_its_checkpoint(tmp_path, neve
     output, _ = first.communicate(timeout=120)
     assert first.returncode == 1, output
     assert "inverted_pendulum-pi: failed" in output
-    status = sweep(killed, "--status").stdout
+    status = run_sweep(killed, "--status").stdout
     assert "inverted_pendulum-pi  interrupted" in status
 
-    assert sweep(killed).returncode == 0
+    assert run_sweep(killed).returncode == 0
     assert_metrics_of_a_run_never_stopped(run, never_stopped)
 
 

@@ -8,10 +8,10 @@ from __future__ import annotations
 import csv
 import pathlib
 
-from pi_jax.config import ConfigError
+from pi_jax.config import DATA_DIR, ConfigError
 from pi_jax.errors import first_line
 
-RANDOM_SCORES = pathlib.Path(__file__).resolve().parent.parent / "data" / "random_scores.csv"
+RANDOM_SCORES = DATA_DIR / "random_scores.csv"
 
 
 def read_random_scores(path: str | pathlib.Path = RANDOM_SCORES) -> dict[str, float]:

@@ -23,8 +23,6 @@ from pi_jax.run.directory import load_run_config, read_metrics
 
 TABLE_POLICIES = ("pi", "scn", "mlp")
 """The paper's Table-1 columns come first; other policies follow."""
-
-
 METRICS = {"average_reward": "average", "final_reward": "final"}
 
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 import csv
 import dataclasses
 import math
-import pathlib
 from collections.abc import Sequence
 
 import numpy as np
@@ -16,8 +15,9 @@ import numpy as np
 from pi_jax.analysis.claims import beats_all, claim_notes
 from pi_jax.analysis.markdown import table_lines
 from pi_jax.analysis.runs import METRICS, TABLE_POLICIES, RunCurves, policy_order
+from pi_jax.config import DATA_DIR
 
-PAPER_TABLE = pathlib.Path(__file__).resolve().parent.parent / "data" / "paper_table1.csv"
+PAPER_TABLE = DATA_DIR / "paper_table1.csv"
 
 
 def paper_table() -> dict[tuple[str, str, str], float]:

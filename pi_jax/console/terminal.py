@@ -9,6 +9,8 @@ import sys
 
 import numpy as np
 
+from pi_jax.console.stderr_filter import STOP_SIGNALS
+
 
 class Progress:
     """A tqdm bar over env steps (all seeds), with the latest return per seed."""
@@ -46,7 +48,7 @@ class StopRequests:
     run without a checkpoint.
     """
 
-    SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2)
+    SIGNALS = STOP_SIGNALS
 
     def __init__(self):
         self.requested: str | None = None

@@ -23,15 +23,11 @@ from pi_jax.run.watchdog import Stalled, Watchdog, file_size, seconds_text
 
 STALL_MINUTES = 15.0
 """Default `--stall-min`: far above the import and compile before a run's first chunk (1-2 min)."""
-
-
 MAX_STALLS = 3
 
 
 PYTHON_TRAIN = [sys.executable, "-m", "pi_jax.train"]
 """`python train.py` (train.py is a two-line wrapper of pi_jax.train) from any directory."""
-
-
 PYTHON_EVALUATE = [sys.executable, "-m", "pi_jax.evaluate"]
 
 

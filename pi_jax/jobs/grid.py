@@ -30,8 +30,6 @@ from pi_jax.config import Config, ConfigError, step_count
 from pi_jax.errors import first_line
 
 SWEEP_DIR = config_lib.CONFIG_DIR / "sweeps"
-
-
 SWEEP_KEYS = ("base", "out", "seeds", "steps", "set", "grid")
 
 
