@@ -34,7 +34,16 @@ import jax.numpy as jnp
 from pi_jax.config import ConfigError
 
 SOURCE = Path(__file__).parent / "csrc" / "lstm_cpu.cc"
-CXX_FLAGS = ("-O3", "-march=native", "-mprefer-vector-width=512", "-std=c++17", "-fopenmp-simd", "-shared", "-fPIC")
+CXX_FLAGS = (
+    "-O3",
+    "-march=native",
+    "-mprefer-vector-width=512",
+    "-fno-trapping-math",  # else GCC leaves the gate loops scalar: it will not if-convert the clamps in exp
+    "-std=c++17",
+    "-fopenmp-simd",
+    "-shared",
+    "-fPIC",
+)
 FORWARD_TARGET = "pi_jax_lstm_forward"
 BACKWARD_TARGET = "pi_jax_lstm_backward"
 RESIDUALS = 7

@@ -121,10 +121,23 @@ static void GatesGradient(int64_t H, const float* __restrict c_prev, const float
   }
 }
 
-// 16 floats: one AVX-512 register (two AVX2 ones). Loads and stores go through
-// memcpy, so no alignment is assumed.
-typedef float Vec __attribute__((vector_size(64)));
+// The target's own float vector: 16 lanes with AVX-512, 8 with AVX, 4 otherwise (SSE, NEON). A
+// vector wider than the registers is legal C++ for GCC, but it is kept in memory: with 16 lanes
+// on an AVX2 machine every accumulator went through the stack and the loops ran 5x slower.
+// Loads and stores go through memcpy, so no alignment is assumed.
+#if defined(__AVX512F__)
 constexpr int64_t kLanes = 16;
+#elif defined(__AVX__)
+constexpr int64_t kLanes = 8;
+#else
+constexpr int64_t kLanes = 4;
+#endif
+typedef float Vec __attribute__((vector_size(kLanes * sizeof(float))));
+
+// How each sum below is split and ordered does not depend on kLanes: every output element is
+// computed with the same operations in the same order on every vector width (only the tiling
+// into registers differs), so results do not depend on which of these a machine has.
+constexpr int kAccumulators = 8;  // vectors of running sums per tile: enough to hide the FMA latency
 
 static inline Vec Load(const float* p) {
   Vec v;
@@ -134,12 +147,11 @@ static inline Vec Load(const float* p) {
 
 static inline void Store(float* p, Vec v) { std::memcpy(p, &v, sizeof(v)); }
 
-// out[j0 : j0 + 16 kVectors] = x [K] W[:, j0 : ...] for W [K, N] row-major. The
-// sums stay in kPhases * kVectors registers (steps k, k + 1, ... go to separate
-// phases, added at the end), enough independent chains to hide the FMA latency.
+// out[j0 : j0 + kVectors kLanes] = x [K] W[:, j0 : ...] for W [K, N] row-major, each sum over k
+// split into kPhases partial sums (k = phase mod kPhases), added in phase order at the end.
 template <int kVectors, int kPhases>
-static void VectorTimesBlock(int64_t K, int64_t N, const float* __restrict x,
-                             const float* __restrict w, int64_t j0, float* __restrict out) {
+static void VectorTimesTile(int64_t K, int64_t N, const float* __restrict x,
+                            const float* __restrict w, int64_t j0, float* __restrict out) {
   Vec acc[kPhases][kVectors] = {};
   int64_t k = 0;
   for (; k + kPhases <= K; k += kPhases) {
@@ -165,13 +177,26 @@ static void VectorTimesBlock(int64_t K, int64_t N, const float* __restrict x,
   }
 }
 
-// out [N] = x [K] W [K, N], W row-major.
+// Columns [j0, j0 + columns) of x W, their sums split kPhases ways; `columns` a multiple of 16.
+template <int kPhases>
+static void VectorTimesColumns(int64_t K, int64_t N, const float* __restrict x,
+                               const float* __restrict w, int64_t j0, int64_t columns,
+                               float* __restrict out) {
+  constexpr int kVectors = kAccumulators / kPhases;
+  for (int64_t j = j0; j < j0 + columns; j += kVectors * kLanes) {
+    VectorTimesTile<kVectors, kPhases>(K, N, x, w, j, out);
+  }
+}
+
+// out [N] = x [K] W [K, N], W row-major: blocks of 128 columns summed in one chain per column,
+// then a block of 64 in two, then blocks of 16 in eight (fewer columns, more chains), then the
+// last N mod 16 columns one by one.
 static void VectorTimesMatrix(int64_t K, int64_t N, const float* __restrict x,
                               const float* __restrict w, float* __restrict out) {
   int64_t j = 0;
-  for (; j + 8 * kLanes <= N; j += 8 * kLanes) VectorTimesBlock<8, 1>(K, N, x, w, j, out);
-  for (; j + 4 * kLanes <= N; j += 4 * kLanes) VectorTimesBlock<4, 2>(K, N, x, w, j, out);
-  for (; j + kLanes <= N; j += kLanes) VectorTimesBlock<1, 8>(K, N, x, w, j, out);
+  for (; j + 128 <= N; j += 128) VectorTimesColumns<1>(K, N, x, w, j, 128, out);
+  for (; j + 64 <= N; j += 64) VectorTimesColumns<2>(K, N, x, w, j, 64, out);
+  for (; j + 16 <= N; j += 16) VectorTimesColumns<8>(K, N, x, w, j, 16, out);
   for (; j < N; ++j) {
     float sum = 0.0f;
     for (int64_t k = 0; k < K; ++k) sum += x[k] * w[k * N + j];
@@ -179,23 +204,37 @@ static void VectorTimesMatrix(int64_t K, int64_t N, const float* __restrict x,
   }
 }
 
-// out [K] = W [K, N] x [N], W row-major: dot products of kRows rows at a time.
-constexpr int64_t kRows = 8;
+// out [K] = W [K, N] x [N], W row-major. Where N is a multiple of 16, each dot product runs as
+// 16 partial sums (j mod 16), added in lane order at the end, for 8 rows at a time (the last K
+// mod 8 rows, and every row otherwise, one plain sum each).
+constexpr int64_t kDotLanes = 16, kRows = 8;
 static void MatrixTimesVector(int64_t K, int64_t N, const float* __restrict w,
                               const float* __restrict x, float* __restrict out) {
+  constexpr int kSplit = kDotLanes / kLanes;                 // vectors per partial-sum set
+  constexpr int kRowsAtOnce = kAccumulators / kSplit;        // rows per tile
+  static_assert(kRows % kRowsAtOnce == 0, "a tile of rows never crosses a group of kRows");
   int64_t k = 0;
-  for (; k + kRows <= K && N % kLanes == 0; k += kRows) {
-    Vec acc[kRows] = {};
-    for (int64_t j = 0; j < N; j += kLanes) {
-      const Vec xj = Load(x + j);
+  for (; k + kRows <= K && N % kDotLanes == 0; k += kRows) {
+    for (int64_t k0 = k; k0 < k + kRows; k0 += kRowsAtOnce) {
+      Vec acc[kRowsAtOnce][kSplit] = {};
+      for (int64_t j = 0; j < N; j += kDotLanes) {
+        Vec xj[kSplit];
+#pragma GCC unroll 4
+        for (int s = 0; s < kSplit; ++s) xj[s] = Load(x + j + s * kLanes);
 #pragma GCC unroll 8
-      for (int r = 0; r < kRows; ++r) acc[r] += Load(w + (k + r) * N + j) * xj;
-    }
+        for (int r = 0; r < kRowsAtOnce; ++r) {
+#pragma GCC unroll 4
+          for (int s = 0; s < kSplit; ++s) acc[r][s] += Load(w + (k0 + r) * N + j + s * kLanes) * xj[s];
+        }
+      }
 #pragma GCC unroll 8
-    for (int r = 0; r < kRows; ++r) {
-      float sum = 0.0f;
-      for (int64_t lane = 0; lane < kLanes; ++lane) sum += acc[r][lane];
-      out[k + r] = sum;
+      for (int r = 0; r < kRowsAtOnce; ++r) {
+        float sum = 0.0f;
+        for (int s = 0; s < kSplit; ++s) {
+          for (int64_t lane = 0; lane < kLanes; ++lane) sum += acc[r][s][lane];
+        }
+        out[k0 + r] = sum;
+      }
     }
   }
   for (; k < K; ++k) {
@@ -205,13 +244,12 @@ static void MatrixTimesVector(int64_t K, int64_t N, const float* __restrict w,
   }
 }
 
-// d_kernel[k0 : k0 + kRowsAtOnce, j0 : j0 + 64] = h_prev^T dz over R steps; 16
-// accumulators, each load of dz shared by kRowsAtOnce rows.
-template <int kRowsAtOnce>
-static void WeightGradientBlock(int64_t R, int64_t H, int64_t G, const float* __restrict h_prev,
-                                const float* __restrict dz, int64_t k0, int64_t j0,
-                                float* __restrict d_kernel) {
-  constexpr int kVectors = 4;
+// d_kernel[k0 : k0 + kRowsAtOnce, j0 : j0 + kVectors kLanes] = h_prev^T dz over R steps, one
+// chain per element over r; each load of dz is shared by kRowsAtOnce rows.
+template <int kRowsAtOnce, int kVectors>
+static void WeightGradientTile(int64_t R, int64_t H, int64_t G, const float* __restrict h_prev,
+                               const float* __restrict dz, int64_t k0, int64_t j0,
+                               float* __restrict d_kernel) {
   Vec acc[kRowsAtOnce][kVectors] = {};
   for (int64_t r = 0; r < R; ++r) {
     Vec d[kVectors];
@@ -232,15 +270,24 @@ static void WeightGradientBlock(int64_t R, int64_t H, int64_t G, const float* __
 }
 
 // The recurrent kernel's and the bias's gradients over all R = T * B steps:
-// d_kernel [H, G] = h_prev^T [H, R] dz [R, G] and d_bias [G] = sum over R of dz.
+// d_kernel [H, G] = h_prev^T [H, R] dz [R, G] and d_bias [G] = sum over R of dz; columns in
+// blocks of 64 (the last G mod 64 one by one), rows kGradientRows at a time (AVX-512's 32
+// registers hold 4 rows of 64 columns, AVX's 16 hold 2 rows of 32).
+constexpr int kGradientRows = kLanes == 16 ? 4 : 2;
+constexpr int kGradientVectors = 4;
 static void WeightGradients(int64_t R, int64_t H, int64_t G, const float* __restrict h_prev,
                             const float* __restrict dz, float* __restrict d_kernel,
                             float* __restrict d_bias) {
+  constexpr int64_t kTileColumns = kGradientVectors * kLanes;
   int64_t j = 0;
-  for (; j + 4 * kLanes <= G; j += 4 * kLanes) {
-    int64_t k = 0;
-    for (; k + 4 <= H; k += 4) WeightGradientBlock<4>(R, H, G, h_prev, dz, k, j, d_kernel);
-    for (; k < H; ++k) WeightGradientBlock<1>(R, H, G, h_prev, dz, k, j, d_kernel);
+  for (; j + 64 <= G; j += 64) {
+    for (int64_t j0 = j; j0 < j + 64; j0 += kTileColumns) {
+      int64_t k = 0;
+      for (; k + kGradientRows <= H; k += kGradientRows) {
+        WeightGradientTile<kGradientRows, kGradientVectors>(R, H, G, h_prev, dz, k, j0, d_kernel);
+      }
+      for (; k < H; ++k) WeightGradientTile<1, kGradientVectors>(R, H, G, h_prev, dz, k, j0, d_kernel);
+    }
   }
   for (; j < G; ++j) {
     for (int64_t k = 0; k < H; ++k) {
