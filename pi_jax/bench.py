@@ -77,10 +77,13 @@ def trainer_throughput(config, updates: int) -> dict:
     import jax.numpy as jnp
 
     from pi_jax.config import as_run
+    from pi_jax.models import lstm_path
     from pi_jax.run.experiment import build_program, seed_keys
 
     config = as_run(config.replace(updates_per_chunk=updates))
     program = build_program(config)
+    platform = program.devices[0].platform
+    lstm_loops = lstm_path.describe(config.lstm_hidden_size, platform) if program.trainer.policy.is_recurrent else None
     state = program.place(program.init(seed_keys(config.seeds)))
     start = time.perf_counter()
     chunk = program.chunk.lower(state, jnp.int32(updates)).compile()
@@ -94,6 +97,7 @@ def trainer_throughput(config, updates: int) -> dict:
         "seconds_per_update": seconds / updates,
         "acting_seconds_per_update": acting,
         "learning_seconds_per_update": learning,
+        **({"lstm_loops": lstm_loops.path, "lstm_loops_reason": lstm_loops.reason} if lstm_loops else {}),
     }
 
 
@@ -147,6 +151,9 @@ def main(argv: list[str] | None = None) -> int:
         config = config_lib.from_dict(values, base=config_lib.load(args.config))
         if args.updates < 1 or args.physics_steps < 1:
             raise ConfigError("--updates and --physics-steps must be at least 1")
+        from pi_jax.models import lstm_path
+
+        lstm_path.check_setting()
     except UserError as error:
         exit_with_error(parser, error)
 
@@ -203,6 +210,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"trainer: one update of all seeds takes {trainer['seconds_per_update']:.2f} s; acting alone "
         f"{trainer['acting_seconds_per_update']:.2f} s, learning alone {trainer['learning_seconds_per_update']:.2f} s"
+        + (f"; LSTM loops: {trainer['lstm_loops']} ({trainer['lstm_loops_reason']})" if "lstm_loops" in trainer else "")
     )
     print(
         f"trainer: {trainer['env_steps_per_second']:,.0f} env steps/s, compile {trainer['compile_seconds']:.0f} s; "

@@ -164,10 +164,10 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(pathlib.Path.home() / ".cache" / "pi_jax" / "xla"))
     try:
         config, run_dir = choose_run(args)
-        from pi_jax.models import lstm_kernel
+        from pi_jax.models import lstm_path
         from pi_jax.run.experiment import train  # imports jax: only once the input is known good
 
-        lstm_kernel.check_setting()
+        lstm_path.check_setting()
 
         _, summary = train(
             config, run_dir, resume=bool(args.resume), from_update=args.from_update, progress=not args.no_progress

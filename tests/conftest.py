@@ -10,6 +10,10 @@ import tempfile
 
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(pathlib.Path(tempfile.gettempdir()) / "pi_jax_test_xla_cache"))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+# The C++ LSTM kernel wherever it builds, in this process and every subprocess: the suite would
+# otherwise time the kernel against XLA's loops once per LSTM size it meets (tests/test_lstm_path.py
+# tests that timing; tests/test_lstm_kernel.py and test_networks.py check the two paths agree).
+os.environ.setdefault("PI_JAX_LSTM_KERNEL", "kernel")
 
 import jax  # noqa: E402
 import numpy as np  # noqa: E402

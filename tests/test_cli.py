@@ -103,6 +103,8 @@ def test_tiny_run_writes_config_metrics_summary_and_tensorboard(tiny_config, tmp
     assert (summary["env"], summary["policy"], summary["seeds"]) == ("inverted_pendulum", "pi", [1, 2])
     assert summary["env_steps_per_seed"] == c.env_steps_per_seed
     assert summary["env_steps_per_second"] > 0 and summary["compile_seconds"] > 0
+    assert summary["lstm_loops"] in ("cpu kernel", "xla") and summary["lstm_loops_reason"]
+    assert f"LSTM loops: {summary['lstm_loops']} ({summary['lstm_loops_reason']})" in proc.stdout + proc.stderr
     assert summary["param_counts"]["policy"] > summary["param_counts"]["value"] > 0
     # average_reward is the mean of each seed's learning curve from metrics.csv.
     for seed in ("1", "2"):

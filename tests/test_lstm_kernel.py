@@ -5,8 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pi_jax.config import ConfigError
-from pi_jax.models import lstm, lstm_kernel
+from pi_jax.models import lstm_kernel, lstm_loops
 
 pytestmark = [
     pytest.mark.slow,  # builds the kernel with g++ and compiles programs around it
@@ -36,7 +35,7 @@ def both_loops(forward, backward):
 
 
 KERNEL = both_loops(lstm_kernel.recurrent_forward, lstm_kernel.recurrent_backward)
-XLA = both_loops(lstm._xla_recurrent_forward, lstm._xla_recurrent_backward)
+XLA = both_loops(lstm_loops.recurrent_forward, lstm_loops.recurrent_backward)
 
 
 @pytest.mark.parametrize(
@@ -78,23 +77,14 @@ def test_an_episode_start_cuts_the_gradient_to_earlier_steps():
     np.testing.assert_array_equal(dh_first, 0.0)
 
 
-def test_a_bad_kernel_choice_is_a_clear_error(monkeypatch):
-    monkeypatch.setenv("PI_JAX_LSTM_KERNEL", "fast")
-    with pytest.raises(ConfigError, match="PI_JAX_LSTM_KERNEL must be 'auto' or 'xla', not 'fast'"):
-        lstm_kernel.requested()
-    monkeypatch.setenv("PI_JAX_LSTM_KERNEL", "xla")
-    assert not lstm_kernel.requested()
-
-
-def test_a_background_build_fills_an_empty_cache_and_leaves_nothing_else(monkeypatch, tmp_path):
+def test_a_first_build_fills_an_empty_cache_with_one_library(monkeypatch, tmp_path):
     monkeypatch.setenv("PI_JAX_CACHE_DIR", str(tmp_path))
-    lstm_kernel.forget_choice()
+    lstm_kernel.forget()
     try:
-        lstm_kernel.build_in_background().join()
-        assert [path.suffix for path in tmp_path.iterdir()] == [".so"]
         assert lstm_kernel.available()
+        assert [path.name for path in tmp_path.iterdir()] == [f"lstm_cpu_{lstm_kernel.build_key()}.so"]
     finally:
         monkeypatch.undo()
-        lstm_kernel.forget_choice()
+        lstm_kernel.forget()
     first, second = lstm_kernel.available(), KERNEL(*random_problem(1, 5, 2, 16))
     assert first and all(np.isfinite(x).all() for x in jax.tree.leaves(second))

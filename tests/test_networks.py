@@ -117,17 +117,17 @@ def test_stepping_one_at_a_time_equals_the_whole_sequence():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("loops", ["auto", "xla"])
+@pytest.mark.parametrize("loops", ["kernel", "xla"])
 @pytest.mark.parametrize("layers", [1, 2])
 def test_fused_lstm_equals_the_scanned_cell_in_outputs_and_gradients(layers, loops, monkeypatch, request):
     """The hand-written backward pass (pi_jax.models.lstm) against JAX's autodiff of nn.OptimizedLSTMCell,
-    with the LSTM's loops in the CPU kernel where there is one ("auto") and as XLA loops."""
-    from pi_jax.models import lstm_kernel
+    with the LSTM's loops in the CPU kernel where it builds ("kernel") and as XLA loops."""
+    from pi_jax.models import lstm_path
     from pi_jax.models.networks import BranchPolicy
 
     monkeypatch.setenv("PI_JAX_LSTM_KERNEL", loops)
-    lstm_kernel.forget_choice()
-    request.addfinalizer(lstm_kernel.forget_choice)  # later tests choose again
+    lstm_path.forget()
+    request.addfinalizer(lstm_path.forget)  # later tests choose again
 
     fused = BranchPolicy(POLICY_BRANCHES["pi"], 3, lstm_hidden_size=8, lstm_layers=layers, lstm_head_size=8)
     scanned = fused.clone(fused_lstm=False)
@@ -146,7 +146,7 @@ def test_fused_lstm_equals_the_scanned_cell_in_outputs_and_gradients(layers, loo
 
     value, grads = jax.value_and_grad(loss, argnums=(0, 1))(params, carry, fused)
     lowered = jax.jit(jax.grad(loss), static_argnums=2).lower(params, carry, fused).as_text()
-    assert ("pi_jax_lstm_forward" in lowered) == lstm_kernel.available()
+    assert ("pi_jax_lstm_forward" in lowered) == lstm_path.use_kernel(8)
     expected_value, expected_grads = jax.value_and_grad(loss, argnums=(0, 1))(params, carry, scanned)
     np.testing.assert_allclose(value, expected_value, rtol=1e-5)  # the CPU kernel rounds its own way
     assert float(jnp.abs(jax.tree.leaves(expected_grads[0])[0]).max()) > 1e-3

@@ -25,7 +25,7 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-from pi_jax.models import lstm_kernel, taps
+from pi_jax.models import lstm_kernel, lstm_loops, lstm_path, taps
 
 GATES = "ifgo"
 """Gate order of `nn.OptimizedLSTMCell`'s concatenated kernels."""
@@ -49,54 +49,10 @@ def cell_weights(cell_params: dict) -> LSTMWeights:
     )
 
 
-def _reset(x: jax.Array, start: jax.Array) -> jax.Array:
-    """x [B, H] with the rows where `start` [B] is True set to zero."""
-    return jnp.where(start[:, None], jnp.zeros_like(x), x)
-
-
-def _xla_recurrent_forward(z_input: jax.Array, hidden_kernel: jax.Array, carry, starts: jax.Array):
-    """The forward loop as a `lax.scan`; shapes as in `pi_jax.models.lstm_kernel.recurrent_forward`."""
-
-    def step(carry, inputs):
-        z_in, start = inputs
-        c, h = (_reset(x, start) for x in carry)
-        z = z_in + h @ hidden_kernel
-        z_i, z_f, z_g, z_o = jnp.split(z, 4, axis=-1)
-        i, f, g, o = jax.nn.sigmoid(z_i), jax.nn.sigmoid(z_f), jnp.tanh(z_g), jax.nn.sigmoid(z_o)
-        new_c = f * c + i * g
-        tanh_c = jnp.tanh(new_c)
-        new_h = o * tanh_c
-        return (new_c, new_h), (new_h, (c, h, i, f, g, o, tanh_c))
-
-    carry, (hs, residuals) = jax.lax.scan(step, carry, (z_input, starts))
-    return carry, hs, residuals
-
-
-def _xla_recurrent_backward(hidden_kernel: jax.Array, starts: jax.Array, dhs: jax.Array, carry_cotangent, residuals):
-    """The backward loop as a `lax.scan`, then the recurrent weights' gradients as one product
-    over all steps; shapes as in `pi_jax.models.lstm_kernel.recurrent_backward`."""
-    hidden_kernel_t = hidden_kernel.T
-
-    def step(carry, inputs):
-        dc, dh = carry
-        dh_out, start, (c_prev, _, i, f, g, o, tanh_c) = inputs
-        dh = dh + dh_out
-        dc = dc + dh * o * (1.0 - tanh_c * tanh_c)
-        dz = jnp.concatenate(
-            [dc * g * i * (1.0 - i), dc * c_prev * f * (1.0 - f), dc * i * (1.0 - g * g), dh * tanh_c * o * (1.0 - o)],
-            axis=-1,
-        )
-        dc_prev, dh_prev = dc * f, dz @ hidden_kernel_t
-        return (_reset(dc_prev, start), _reset(dh_prev, start)), dz
-
-    carry_cotangent, dzs = jax.lax.scan(step, carry_cotangent, (dhs, starts, residuals), reverse=True)
-    h_prev = residuals[1]  # [T, B, H], the hidden state each step saw (after resets)
-    return carry_cotangent, dzs, jnp.einsum("tbh,tbz->hz", h_prev, dzs), dzs.sum(axis=(0, 1))
-
-
-def _on_cpu_use_kernel(kernel_fn, xla_fn):
-    """`kernel_fn` where the program runs on the CPU and the kernel is available, else `xla_fn`."""
-    if not lstm_kernel.available():
+def _on_cpu_use_kernel(kernel_fn, xla_fn, hidden_size: int):
+    """`kernel_fn` where the program runs on the CPU and the kernel is chosen there
+    (`pi_jax.models.lstm_path`), else `xla_fn`."""
+    if not lstm_path.use_kernel(hidden_size):
         return xla_fn
     return lambda *args: jax.lax.platform_dependent(*args, cpu=kernel_fn, default=xla_fn)
 
@@ -104,7 +60,9 @@ def _on_cpu_use_kernel(kernel_fn, xla_fn):
 def _forward(weights: LSTMWeights, carry, xs: jax.Array, starts: jax.Array):
     """Returns ((c, h) after the last step, hs [T, B, H]) and what the backward pass needs."""
     input_part = xs @ weights.input_kernel + weights.bias  # [T, B, 4H], one product for all steps
-    recurrent_forward = _on_cpu_use_kernel(lstm_kernel.recurrent_forward, _xla_recurrent_forward)
+    recurrent_forward = _on_cpu_use_kernel(
+        lstm_kernel.recurrent_forward, lstm_loops.recurrent_forward, weights.hidden_kernel.shape[0]
+    )
     carry, hs, residuals = recurrent_forward(input_part, weights.hidden_kernel, carry, starts)
     return (carry, hs), residuals
 
@@ -130,7 +88,9 @@ def _lstm_sequence_fwd(weights, carry, xs, starts):
 def _lstm_sequence_bwd(residuals, cotangents):
     weights, xs, starts, saved = residuals
     (dc_last, dh_last), dhs = cotangents
-    recurrent_backward = _on_cpu_use_kernel(lstm_kernel.recurrent_backward, _xla_recurrent_backward)
+    recurrent_backward = _on_cpu_use_kernel(
+        lstm_kernel.recurrent_backward, lstm_loops.recurrent_backward, weights.hidden_kernel.shape[0]
+    )
     (dc_first, dh_first), dzs, hidden_kernel_grad, bias_grad = recurrent_backward(
         weights.hidden_kernel, starts, dhs, (dc_last, dh_last), saved
     )
@@ -157,7 +117,7 @@ def scanned_cell_lstm(cell_params: dict, carry, xs: jax.Array, starts: jax.Array
 
     def step(carry, inputs):
         x, start = inputs
-        carry = tuple(_reset(part, start) for part in carry)
+        carry = tuple(lstm_loops.reset(part, start) for part in carry)
         return cell.apply({"params": cell_params}, carry, x)
 
     return jax.lax.scan(step, carry, (xs, starts))
@@ -176,7 +136,7 @@ def tapped_lstm(cell_params: dict, carry, xs: jax.Array, starts: jax.Array, laye
     al.'s (2018) simplest K-FAC for recurrent networks."""
     weights = cell_weights(cell_params)
     z_input = taps.tap((*layer, INPUT_TAP), xs, xs @ weights.input_kernel + weights.bias)
-    carry, hs, residuals = _xla_recurrent_forward(z_input, weights.hidden_kernel, carry, starts)
+    carry, hs, residuals = lstm_loops.recurrent_forward(z_input, weights.hidden_kernel, carry, starts)
     taps.tap((*layer, RECURRENT_TAP), residuals[1])
     return carry, hs
 

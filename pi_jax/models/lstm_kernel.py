@@ -2,17 +2,16 @@
 
 On the CPU, XLA runs each step of the LSTM's loops as about 20 small kernels;
 the learner re-runs a 64-step sequence forward and backward 320 times per PPO
-update, so those loops were a quarter of the whole update. The C++ handlers
-run each loop as one call.
+update. The C++ handlers run each loop as one call. Whether a program uses
+them is `pi_jax.models.lstm_path`'s choice (timed per CPU, or
+`PI_JAX_LSTM_KERNEL`); this module only builds and calls them.
 
 The library is compiled with the machine's C++ compiler the first time a
 process needs it, and cached under `$PI_JAX_CACHE_DIR` (default
 `~/.cache/pi_jax`), keyed by the source, the compiler flags, jaxlib's version
-and the CPU, so a copy is never used on a machine it was not built for.
-
-`PI_JAX_LSTM_KERNEL=xla` turns the kernel off (the XLA loops of
-`pi_jax/models/lstm.py` are used instead); without a C++ compiler the XLA loops are
-used too, with a warning. The two agree to about 1e-7, not bit for bit.
+and the CPU (`build_key`), so a copy is never used on a machine it was not built
+for. Without a C++ compiler `available()` is False, with a warning. The kernel
+and the XLA loops (`pi_jax.models.lstm_loops`) agree to about 1e-7, not bit for bit.
 """
 
 from __future__ import annotations
@@ -31,8 +30,6 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
-from pi_jax.config import ConfigError
-
 SOURCE = Path(__file__).parent / "csrc" / "lstm_cpu.cc"
 CXX_FLAGS = (
     "-O3",
@@ -50,24 +47,6 @@ RESIDUALS = 7
 """c_prev, h_prev, i, f, g, o, tanh_c: what the backward loop reads, each [T, B, H]."""
 
 
-def requested() -> bool:
-    """False when `PI_JAX_LSTM_KERNEL=xla` asks for XLA's loops instead of the kernel."""
-    choice = os.environ.get("PI_JAX_LSTM_KERNEL", "auto")
-    if choice not in ("auto", "xla"):
-        raise ConfigError(f"PI_JAX_LSTM_KERNEL must be 'auto' or 'xla', not {choice!r}")
-    return choice == "auto"
-
-
-def check_setting() -> None:
-    """Refuses (ConfigError) a PI_JAX_LSTM_KERNEL other than 'auto' or 'xla', before anything compiles."""
-    requested()
-
-
-def describe(platform: str) -> str:
-    """Which LSTM loops a program on `platform` ("cpu", "gpu", ...) runs: "cpu kernel" or "xla"."""
-    return "cpu kernel" if platform == "cpu" and available() else "xla"
-
-
 def _cpu_signature() -> str:
     try:
         with open("/proc/cpuinfo") as f:
@@ -77,20 +56,24 @@ def _cpu_signature() -> str:
         return os.uname().machine
 
 
-def _cache_dir() -> Path:
+def cache_dir() -> Path:
+    """Where built libraries (and `lstm_path`'s timings) are kept."""
     if "PI_JAX_CACHE_DIR" in os.environ:
         return Path(os.environ["PI_JAX_CACHE_DIR"])
     return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "pi_jax"
 
 
-def _build(compiler: str) -> Path:
-    """Compiles the kernel library once per source, flags, jaxlib and CPU; returns its path."""
+def build_key() -> str:
+    """16 hex digits naming this build: the source, the flags, jaxlib's version and the CPU."""
     import jaxlib
 
-    key = hashlib.sha256(
-        "\0".join([SOURCE.read_text(), *CXX_FLAGS, jaxlib.__version__, _cpu_signature()]).encode()
-    ).hexdigest()[:16]
-    library = _cache_dir() / f"lstm_cpu_{key}.so"
+    parts = [SOURCE.read_text(), *CXX_FLAGS, jaxlib.__version__, _cpu_signature()]
+    return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:16]
+
+
+def _build(compiler: str) -> Path:
+    """Compiles the kernel library once per `build_key`; returns its path."""
+    library = cache_dir() / f"lstm_cpu_{build_key()}.so"
     if library.exists():
         return library
     library.parent.mkdir(parents=True, exist_ok=True)
@@ -110,7 +93,7 @@ _BUILD_LOCK = threading.Lock()
 
 
 def available() -> bool:
-    """Whether the kernel is requested, built and registered with XLA (once per process)."""
+    """Whether the kernel is built and registered with XLA (tried once per process)."""
     with _BUILD_LOCK:  # train.py traces init and the chunk on two threads: one builds, one waits
         return _build_and_register()
 
@@ -131,8 +114,6 @@ def _register(library: ctypes.CDLL) -> None:
 
 @functools.cache
 def _build_and_register() -> bool:
-    if not requested():
-        return False
     compiler = os.environ.get("CXX") or shutil.which("g++") or shutil.which("c++")
     if compiler is None:
         warnings.warn("pi_jax: no C++ compiler found, so the LSTM runs as XLA loops (slower on the CPU)", stacklevel=2)
@@ -151,31 +132,16 @@ def _build_and_register() -> bool:
     return True
 
 
-def forget_choice() -> None:
-    """Decide again at the next `available()`, e.g. after PI_JAX_LSTM_KERNEL changed."""
+def forget() -> None:
+    """Try again at the next `available()`, e.g. with another `$PI_JAX_CACHE_DIR`."""
     _build_and_register.cache_clear()
-
-
-def build_in_background() -> threading.Thread:
-    """Starts `available()` on another thread, so that a first build (g++, about 3 to 5 s) runs
-    while the caller traces; the first trace that needs the kernel waits for it."""
-
-    def build():
-        try:
-            available()
-        except ConfigError:  # a bad PI_JAX_LSTM_KERNEL: raised again where the kernel is needed
-            pass
-
-    thread = threading.Thread(target=build, name="pi_jax-lstm-kernel-build")
-    thread.start()
-    return thread
 
 
 def recurrent_forward(z_input: jax.Array, hidden_kernel: jax.Array, carry, starts: jax.Array):
     """The forward loop: z_input [T, B, 4H], hidden_kernel [H, 4H], carry (c, h) [B, H], starts [T, B].
 
     Returns ((c, h) after the last step, hs [T, B, H], residuals): the same as
-    `pi_jax.models.lstm`'s XLA loop, residuals a tuple of `RESIDUALS` arrays [T, B, H].
+    `pi_jax.models.lstm_loops.recurrent_forward`, residuals a tuple of `RESIDUALS` arrays [T, B, H].
     """
     c, h = carry
     step_shape = jax.ShapeDtypeStruct(h.shape, jnp.float32)

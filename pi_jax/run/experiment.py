@@ -23,7 +23,7 @@ from pi_jax.console.terminal import Progress, StopRequests
 from pi_jax.learners.acktr.trainer import ACKTRTrainer
 from pi_jax.learners.onpolicy.trainer import OnPolicyTrainer, TrainState
 from pi_jax.learners.ppo.trainer import PPOTrainer
-from pi_jax.models import lstm_kernel
+from pi_jax.models import lstm_path
 from pi_jax.models.networks import param_count
 from pi_jax.run import checkpoints, versions
 from pi_jax.run.devices import replicated, seed_devices, split_seeds
@@ -91,10 +91,11 @@ TRAINERS = {"ppo": PPOTrainer, "acktr": ACKTRTrainer}
 def build_program(config: Config) -> Program:
     env = Env.from_config(config)
     trainer = TRAINERS[config.algorithm](config, env)
-    if trainer.policy.is_recurrent:
-        lstm_kernel.build_in_background()  # g++ runs while the program traces
-    init = jax.jit(jax.vmap(trainer.init), compiler_options=INIT_COMPILER_OPTIONS)
     devices = seed_devices(config.seeds)
+    if trainer.policy.is_recurrent and devices[0].platform == "cpu":
+        # Before tracing: builds the C++ kernel and, once per machine, times it against XLA's loops.
+        lstm_path.choice(config.lstm_hidden_size)
+    init = jax.jit(jax.vmap(trainer.init), compiler_options=INIT_COMPILER_OPTIONS)
     chunk = split_seeds(trainer.run_chunk, config.seeds, devices)
     return Program(trainer, init, chunk, devices)
 
@@ -226,15 +227,19 @@ def open_run(
 
 
 def compile_run(run: Run, start: float, log):
-    """Compiles the chunk (and a new run's init, then runs it); (chunk, seconds, LSTM loops)."""
+    """Compiles the chunk (and a new run's init, then runs it); (chunk, seconds, the LSTM's path
+    `lstm_path.Choice` or None without an LSTM)."""
     log("compiling the training program (MJX on a CPU takes a minute)...")
     chunk, run.state = run.program.compile(run.state)
     compile_seconds = time.perf_counter() - start  # all of it: build, trace, compile, init
-    # Asked only now: before the trace, it would wait for a first build of the kernel (g++,
-    # started in `build_program`) instead of letting it run while the program traces.
     platform = run.program.devices[0].platform
-    lstm_loops = lstm_kernel.describe(platform) if run.program.trainer.policy.is_recurrent else None
-    log(f"compiled in {compile_seconds:.0f} s" + (f"; LSTM loops: {lstm_loops}" if lstm_loops else ""))
+    lstm_loops = (
+        lstm_path.describe(run.config.lstm_hidden_size, platform) if run.program.trainer.policy.is_recurrent else None
+    )
+    log(
+        f"compiled in {compile_seconds:.0f} s"
+        + (f"; LSTM loops: {lstm_loops.path} ({lstm_loops.reason})" if lstm_loops else "")
+    )
     return chunk, compile_seconds, lstm_loops
 
 
@@ -290,7 +295,7 @@ def run_chunks(run: Run, chunk, start: float, stop_after_updates: int | None, pr
         )
 
 
-def summarise(run: Run, start: float, compile_seconds: float, lstm_loops: str | None) -> dict[str, Any]:
+def summarise(run: Run, start: float, compile_seconds: float, lstm_loops: lstm_path.Choice | None) -> dict[str, Any]:
     """summary.json: the run's status, totals, versions and the Table-1 metrics."""
     config = run.config
     first = jax.tree.map(lambda x: x[0], run.state.params)
@@ -301,7 +306,7 @@ def summarise(run: Run, start: float, compile_seconds: float, lstm_loops: str | 
         "policy": config.policy,
         "algorithm": config.algorithm,
         "backend": config.backend,
-        **({"lstm_loops": lstm_loops} if lstm_loops else {}),
+        **({"lstm_loops": lstm_loops.path, "lstm_loops_reason": lstm_loops.reason} if lstm_loops else {}),
         "seeds": list(range(1, config.seeds + 1)),
         "updates": run.done_updates,
         "env_steps_per_seed": run.done_updates * config.steps_per_update,
