@@ -5,6 +5,7 @@ import json
 import pytest
 
 from pi_jax.bench import main
+from pi_jax.models import lstm_path
 
 pytestmark = pytest.mark.slow  # compiles the trainer
 
@@ -39,4 +40,8 @@ def test_bench_runs_on_a_tiny_size_and_writes_json(tmp_path, capsys):
     assert result["trainer"]["acting_seconds_per_update"] > 0
     assert result["trainer"]["learning_seconds_per_update"] > 0
     assert result["trainer_vs_best_physics"] > 0 and result["peak_memory_mb"] > 0
-    assert "of the best physics-only layout" in capsys.readouterr().out
+    # tiny's policy is pi: the LSTM's path and why (the suite asks for the kernel, tests/conftest.py)
+    path = lstm_path.choice(8)
+    assert (result["trainer"]["lstm_loops"], result["trainer"]["lstm_loops_reason"]) == (path.path, path.reason)
+    out = capsys.readouterr().out
+    assert "of the best physics-only layout" in out and f"LSTM loops: {path.path} ({path.reason})" in out
