@@ -87,3 +87,18 @@ def test_the_kept_timing_decides_what_programs_run(faster, fresh_choice, monkeyp
 
 def test_off_the_cpu_the_xla_loops_run():
     assert lstm_path.describe(64, "gpu").path == lstm_path.XLA
+
+
+def test_a_damaged_timing_file_is_timed_again(fresh_choice, monkeypatch):
+    monkeypatch.setenv("PI_JAX_LSTM_KERNEL", "auto")
+    timings = fresh_choice / f"lstm_path_{lstm_kernel.build_key()}.json"
+    timings.write_text(json.dumps({"8": {"cpu kernel": 1.0}, "16": "fast"}))
+    measured = {lstm_path.KERNEL: 3.0, lstm_path.XLA: 2.0}
+    monkeypatch.setattr(lstm_path, "time_both", lambda hidden_size: measured)
+    assert lstm_path.choice(8) == lstm_path.Choice(
+        lstm_path.XLA, "timed on this CPU: kernel 3.000 s, XLA 2.000 s", measured
+    )
+    assert json.loads(timings.read_text())["8"] == measured
+    timings.write_text("{not json")
+    lstm_path.forget()
+    assert lstm_path.choice(8).path == lstm_path.XLA

@@ -1,16 +1,17 @@
 """Which of the LSTM's two loop implementations a CPU program runs: the C++ kernel or XLA's scans.
 
-Neither is the faster on every CPU: one build of the kernel ran the learner's
-loops 4.7 times slower than XLA on one machine and several times faster on
-another. So the first program on a machine that needs an LSTM of a given size
-times both on that size (a miniature of one PPO update's LSTM work: learner
-minibatches of one 64-step sequence, forward and backward, and acting steps of
-32 environments, 3 seeds vmapped on every CPU device at once, as the trainer
-splits seeds over the cores; the fastest of several alternating calls; about 5 s),
-and keeps the answer beside the kernel's library, keyed like it
-(source, compiler flags, jaxlib, CPU: `lstm_kernel.build_key`). Every later
-process on that machine reads it, so one machine always runs one path (and
-training stays bitwise reproducible there).
+Which is faster depends on the CPU, the compiler and the LSTM's size, not on
+what is installed: one build of the kernel ran the learner's loops 4.7 times
+slower than XLA's on an AVX2 machine and faster on AVX-512 ones. So the first
+program on a machine that needs an LSTM of a given size times both on that size
+(a miniature of one PPO update's LSTM work: learner minibatches of one 64-step
+sequence, forward and backward, and acting steps of 32 environments, 3 seeds
+vmapped on every CPU device at once, as the trainer splits seeds over the
+cores; the fastest of several alternating calls; about 5 s), and keeps the
+answer beside the kernel's library, keyed like it (source, compiler flags,
+jaxlib, CPU: `lstm_kernel.build_key`). Every later process on that machine
+reads it, so one machine always runs one path (and training stays bitwise
+reproducible there).
 
 `PI_JAX_LSTM_KERNEL` overrides the timing: `kernel` (the C++ kernel wherever
 it builds) or `xla`; `auto`, the default, times. Off the CPU the XLA loops
@@ -105,7 +106,7 @@ def _decide(value: str, hidden_size: int) -> Choice:
     if value == "kernel":
         return Choice(KERNEL, "PI_JAX_LSTM_KERNEL=kernel")
     cached = _read_timings().get(str(hidden_size))
-    if cached is None:
+    if not (isinstance(cached, dict) and set(cached) == {KERNEL, XLA}):  # none yet, or not ours
         print(
             f"pi_jax: timing the LSTM's C++ kernel against XLA's loops on this CPU (hidden size {hidden_size}), "
             f"once per machine; the answer is kept in {_timings_file()}",
