@@ -102,3 +102,17 @@ def test_a_damaged_timing_file_is_timed_again(fresh_choice, monkeypatch):
     timings.write_text("{not json")
     lstm_path.forget()
     assert lstm_path.choice(8).path == lstm_path.XLA
+
+
+def test_a_run_resumed_on_the_other_loops_says_so():
+    from pi_jax.run.experiment import lstm_path_change
+
+    kernel = lstm_path.Choice(lstm_path.KERNEL, "timed on this CPU: kernel 0.015 s, XLA 0.021 s")
+    assert lstm_path_change({"lstm_loops": "cpu kernel"}, kernel) is None
+    assert lstm_path_change(None, kernel) is None  # no summary yet (the last process was killed)
+    assert lstm_path_change({"status": "interrupted"}, kernel) is None  # no LSTM before
+    assert lstm_path_change({"lstm_loops": "xla"}, kernel) == (
+        "pi_jax: this run's last process ran the LSTM loops as xla, this one as cpu kernel (timed on this CPU: "
+        "kernel 0.015 s, XLA 0.021 s); it continues within float rounding, not bit for bit "
+        "(PI_JAX_LSTM_KERNEL=xla runs xla again)"
+    )

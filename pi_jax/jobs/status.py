@@ -6,7 +6,6 @@ and what it needs next (`next_step`).
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import pathlib
 from collections.abc import Sequence
@@ -14,7 +13,7 @@ from collections.abc import Sequence
 from pi_jax import config as config_lib
 from pi_jax.config import ConfigError
 from pi_jax.jobs.grid import Cell
-from pi_jax.run.directory import LOCK_FILE, holder, load_run_config, read_metrics, saved_updates
+from pi_jax.run.directory import LOCK_FILE, holder, load_run_config, read_metrics, read_summary, saved_updates
 
 STATES = ("pending", "running", "interrupted", "completed", "diverged")
 
@@ -38,13 +37,6 @@ def _has_files(run_dir: pathlib.Path) -> bool:
     return run_dir.is_dir() and any(p.name != LOCK_FILE for p in run_dir.iterdir())
 
 
-def _read_summary(run_dir: pathlib.Path) -> dict | None:
-    try:
-        return json.loads((run_dir / "summary.json").read_text())
-    except (OSError, ValueError):
-        return None
-
-
 def _progress(run_dir: pathlib.Path) -> tuple[int, float]:
     """(env steps per seed, mean over seeds of each seed's latest return) from metrics.csv."""
     try:
@@ -66,7 +58,7 @@ def cell_status(cell: Cell) -> CellStatus:
     if not _has_files(run_dir):
         return CellStatus("running" if pid else "pending", 0, math.nan, False, False, pid)
     steps, latest = _progress(run_dir)
-    summary = _read_summary(run_dir)
+    summary = read_summary(run_dir)
     resumable = bool(saved_updates(run_dir))
     evaluated = (run_dir / "eval.json").is_file()
     if pid is not None:

@@ -61,6 +61,14 @@ LOCK_FILE = ".lock"
 CHECKPOINT_DIR = "checkpoints"
 
 
+def read_summary(run_dir: str | pathlib.Path) -> dict | None:
+    """The run's summary.json as its last process wrote it, or None (none yet, or unreadable)."""
+    try:
+        return json.loads((pathlib.Path(run_dir) / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+
+
 def saved_updates(run_dir: str | pathlib.Path) -> list[int]:
     """The updates with a finished checkpoint in RUN_DIR/checkpoints/, oldest first.
 

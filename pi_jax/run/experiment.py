@@ -27,7 +27,7 @@ from pi_jax.models import lstm_path
 from pi_jax.models.networks import param_count
 from pi_jax.run import checkpoints, versions
 from pi_jax.run.devices import replicated, seed_devices, split_seeds
-from pi_jax.run.directory import RunWriter, exclusive
+from pi_jax.run.directory import RunWriter, exclusive, read_summary
 from pi_jax.run.metrics import LearningCurves, all_finite, final_rewards, table_metrics
 from pi_jax.run.resources import peak_memory_mb
 from pi_jax.tasks.envs import Env
@@ -240,7 +240,25 @@ def compile_run(run: Run, start: float, log):
         f"compiled in {compile_seconds:.0f} s"
         + (f"; LSTM loops: {lstm_loops.path} ({lstm_loops.reason})" if lstm_loops else "")
     )
+    if run.last_saved is not None:  # resumed
+        note = lstm_path_change(read_summary(run.run_dir), lstm_loops)
+        if note:
+            log(note)
     return chunk, compile_seconds, lstm_loops
+
+
+def lstm_path_change(previous_summary: dict | None, current: lstm_path.Choice | None) -> str | None:
+    """A note when a resumed run's LSTM loops differ from those its last process ran: the two
+    agree to about 1e-7, so the run goes on within float rounding of itself, not bit for bit."""
+    previous = (previous_summary or {}).get("lstm_loops")
+    if current is None or previous is None or previous == current.path:
+        return None
+    setting = "kernel" if previous == lstm_path.KERNEL else "xla"
+    return (
+        f"pi_jax: this run's last process ran the LSTM loops as {previous}, this one as {current.path} "
+        f"({current.reason}); it continues within float rounding, not bit for bit "
+        f"(PI_JAX_LSTM_KERNEL={setting} runs {previous} again)"
+    )
 
 
 def run_chunks(run: Run, chunk, start: float, stop_after_updates: int | None, progress: bool, log) -> None:
