@@ -77,13 +77,11 @@ def trainer_throughput(config, updates: int) -> dict:
     import jax.numpy as jnp
 
     from pi_jax.config import as_run
-    from pi_jax.models import lstm_path
     from pi_jax.run.experiment import build_program, seed_keys
 
     config = as_run(config.replace(updates_per_chunk=updates))
     program = build_program(config)
-    platform = program.devices[0].platform
-    lstm_loops = lstm_path.describe(config.lstm_hidden_size, platform) if program.trainer.policy.is_recurrent else None
+    lstm_loops = program.lstm_loops()
     state = program.place(program.init(seed_keys(config.seeds)))
     start = time.perf_counter()
     chunk = program.chunk.lower(state, jnp.int32(updates)).compile()
@@ -97,7 +95,7 @@ def trainer_throughput(config, updates: int) -> dict:
         "seconds_per_update": seconds / updates,
         "acting_seconds_per_update": acting,
         "learning_seconds_per_update": learning,
-        **({"lstm_loops": lstm_loops.path, "lstm_loops_reason": lstm_loops.reason} if lstm_loops else {}),
+        **(lstm_loops.record() if lstm_loops else {}),
     }
 
 

@@ -99,15 +99,21 @@ def test_a_damaged_timing_file_is_timed_again(fresh_choice, monkeypatch):
         lstm_path.XLA, "timed on this CPU: kernel 3.000 s, XLA 2.000 s", measured
     )
     assert json.loads(timings.read_text())["8"] == measured
-    timings.write_text("{not json")
-    lstm_path.forget()
-    assert lstm_path.choice(8).path == lstm_path.XLA
+    for damaged in ("{not json", "[]"):
+        timings.write_text(damaged)
+        lstm_path.forget()
+        assert lstm_path.choice(8).path == lstm_path.XLA
 
 
 def test_a_run_resumed_on_the_other_loops_says_so():
     from pi_jax.run.experiment import lstm_path_change
 
     kernel = lstm_path.Choice(lstm_path.KERNEL, "timed on this CPU: kernel 0.015 s, XLA 0.021 s")
+    assert str(kernel) == "cpu kernel (timed on this CPU: kernel 0.015 s, XLA 0.021 s)"
+    assert kernel.record() == {
+        "lstm_loops": "cpu kernel",
+        "lstm_loops_reason": "timed on this CPU: kernel 0.015 s, XLA 0.021 s",
+    }
     assert lstm_path_change({"lstm_loops": "cpu kernel"}, kernel) is None
     assert lstm_path_change(None, kernel) is None  # no summary yet (the last process was killed)
     assert lstm_path_change({"status": "interrupted"}, kernel) is None  # no LSTM before

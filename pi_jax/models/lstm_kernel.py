@@ -63,6 +63,7 @@ def cache_dir() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "pi_jax"
 
 
+@functools.cache
 def build_key() -> str:
     """16 hex digits naming this build: the source, the flags, jaxlib's version and the CPU."""
     import jaxlib

@@ -56,6 +56,14 @@ class Choice(NamedTuple):
     seconds: dict[str, float] | None = None
     """The timed workload's seconds per path, where it was timed."""
 
+    def __str__(self) -> str:
+        """As the run header and the bench print it: "cpu kernel (timed on this CPU: ...)"."""
+        return f"{self.path} ({self.reason})"
+
+    def record(self) -> dict[str, str]:
+        """What `summary.json` and `bench.json` keep of it."""
+        return {"lstm_loops": self.path, "lstm_loops_reason": self.reason}
+
 
 def setting() -> str:
     """`PI_JAX_LSTM_KERNEL`, checked: one of SETTINGS."""
@@ -125,9 +133,10 @@ def _timings_file() -> Path:
 
 def _read_timings() -> dict:
     try:
-        return json.loads(_timings_file().read_text())
+        timings = json.loads(_timings_file().read_text())
     except (OSError, ValueError):  # none yet, or unreadable: time again
         return {}
+    return timings if isinstance(timings, dict) else {}
 
 
 def _write_timing(hidden_size: int, seconds: dict[str, float]) -> None:

@@ -59,6 +59,13 @@ class Program:
     devices: list
     """The devices the seeds are split over (`pi_jax.run.devices`)."""
 
+    def lstm_loops(self) -> lstm_path.Choice | None:
+        """The path the program's LSTM loops take on its devices (None without an LSTM). On the
+        CPU the first call builds the C++ kernel and, once per machine, times it against XLA's loops."""
+        if not self.trainer.policy.is_recurrent:
+            return None
+        return lstm_path.describe(self.trainer.config.lstm_hidden_size, self.devices[0].platform)
+
     def place(self, state: TrainState) -> TrainState:
         """`state` where `chunk` (compiled ahead of time, so strict about it) wants it."""
         return jax.device_put(state, replicated(self.devices))
@@ -92,12 +99,11 @@ def build_program(config: Config) -> Program:
     env = Env.from_config(config)
     trainer = TRAINERS[config.algorithm](config, env)
     devices = seed_devices(config.seeds)
-    if trainer.policy.is_recurrent and devices[0].platform == "cpu":
-        # Before tracing: builds the C++ kernel and, once per machine, times it against XLA's loops.
-        lstm_path.choice(config.lstm_hidden_size)
     init = jax.jit(jax.vmap(trainer.init), compiler_options=INIT_COMPILER_OPTIONS)
     chunk = split_seeds(trainer.run_chunk, config.seeds, devices)
-    return Program(trainer, init, chunk, devices)
+    program = Program(trainer, init, chunk, devices)
+    program.lstm_loops()  # decided now, before anything traces: the trace only reads the answer
+    return program
 
 
 def train(
@@ -232,14 +238,8 @@ def compile_run(run: Run, start: float, log):
     log("compiling the training program (MJX on a CPU takes a minute)...")
     chunk, run.state = run.program.compile(run.state)
     compile_seconds = time.perf_counter() - start  # all of it: build, trace, compile, init
-    platform = run.program.devices[0].platform
-    lstm_loops = (
-        lstm_path.describe(run.config.lstm_hidden_size, platform) if run.program.trainer.policy.is_recurrent else None
-    )
-    log(
-        f"compiled in {compile_seconds:.0f} s"
-        + (f"; LSTM loops: {lstm_loops.path} ({lstm_loops.reason})" if lstm_loops else "")
-    )
+    lstm_loops = run.program.lstm_loops()
+    log(f"compiled in {compile_seconds:.0f} s" + (f"; LSTM loops: {lstm_loops}" if lstm_loops else ""))
     if run.last_saved is not None:  # resumed
         note = lstm_path_change(read_summary(run.run_dir), lstm_loops)
         if note:
@@ -324,7 +324,7 @@ def summarise(run: Run, start: float, compile_seconds: float, lstm_loops: lstm_p
         "policy": config.policy,
         "algorithm": config.algorithm,
         "backend": config.backend,
-        **({"lstm_loops": lstm_loops.path, "lstm_loops_reason": lstm_loops.reason} if lstm_loops else {}),
+        **(lstm_loops.record() if lstm_loops else {}),
         "seeds": list(range(1, config.seeds + 1)),
         "updates": run.done_updates,
         "env_steps_per_seed": run.done_updates * config.steps_per_update,
