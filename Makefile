@@ -39,9 +39,9 @@ lint: setup
 ABLATIONS = $(wildcard results/ablations/*)
 results: setup
 	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme README.md --readme docs/results.md
-	$(BIN)/python -m pi_jax.report results/table1/hopper-pi results/table1/hopper-mlp results/acktr/* \
+	$(BIN)/python -m pi_jax.report results/table1/brax-hopper-pi results/table1/brax-hopper-mlp results/acktr/* \
 		--out docs/acktr --readme docs/results.md
-	$(if $(ABLATIONS),$(BIN)/python -m pi_jax.report results/table1/hopper-pi results/table1/walker2d-pi $(ABLATIONS) \
+	$(if $(ABLATIONS),$(BIN)/python -m pi_jax.report results/table1/brax-hopper-pi results/table1/brax-walker2d-pi $(ABLATIONS) \
 		--out docs/ablations --readme docs/results.md)
 
 # Re-resolve the lock from pyproject.toml's ranges (the latest versions they allow,

@@ -7,7 +7,6 @@ env: hopper
 policy: pi
 seeds: 5
 backend: mjx
-episode_length: 1000
 max_ls_iterations: 8
 total_steps: 2000000
 # one K-FAC step per rollout of 32 envs x 64 steps (2048 samples, as PPO's batch per update;

@@ -1,11 +1,10 @@
 # The paper's PPO setup (docs/paper.md), the default of train.py.
 # 2048 samples per update and seed = 32 envs x 64 steps; 32 minibatches of one
 # whole 64-step environment sequence each (64 samples), 10 epochs.
-env: hopper
+env: hopper  # Gymnasium's Hopper-v5 (brax-hopper: brax's)
 policy: pi
 seeds: 5
 backend: mjx
-episode_length: 1000
 max_ls_iterations: 8
 total_steps: 2000000
 num_envs: 32

@@ -1,5 +1,5 @@
 # A few seconds of training after compile: for tests, notebooks and smoke runs.
-env: inverted_pendulum
+env: brax-inverted_pendulum
 policy: pi
 seeds: 2
 total_steps: 256

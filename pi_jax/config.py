@@ -8,7 +8,9 @@ overrides, and validates the result once, before anything is compiled.
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import pathlib
+import types
 import typing
 from collections.abc import Mapping
 from typing import Any
@@ -21,19 +23,29 @@ CONFIG_DIR = pathlib.Path(__file__).resolve().parent.parent / "configs"
 DATA_DIR = pathlib.Path(__file__).resolve().parent / "data"
 """The data files the package ships: the paper's Table 1, the random-policy scores."""
 
-TASKS = (
-    "ant",
-    "halfcheetah",
-    "hopper",
-    "humanoid",
-    "reacher",
-    "swimmer",
-    "walker2d",
-    "inverted_pendulum",
-    "inverted_double_pendulum",
+GYMNASIUM_TASKS = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Ant-v5", "Humanoid-v5", "Reacher-v5", "Swimmer-v5")
+"""The paper's seven tasks as Gymnasium v5 defines them, in MJX (pi_jax.tasks.gymnasium_v5), under
+Gymnasium's ids. `hopper`, `hopper-v5` and the like name them too (`canonical_task`)."""
+BRAX_TASKS = tuple(
+    f"brax-{name}"
+    for name in (
+        "ant",
+        "halfcheetah",
+        "hopper",
+        "humanoid",
+        "reacher",
+        "swimmer",
+        "walker2d",
+        "inverted_pendulum",
+        "inverted_double_pendulum",
+    )
 )
+"""brax's own versions of the tasks (other models, rewards, resets and time limits than Gymnasium's)."""
+TASKS = GYMNASIUM_TASKS + BRAX_TASKS
 PAPER_TASKS = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid", "reacher", "swimmer")
-"""The seven tasks of the paper's Table 1, its main ones first: the row order of reports."""
+"""The seven tasks of the paper's Table 1 by the paper's names, its main ones first: the row order of reports."""
+USER_TASKS: dict[str, Any] = {}
+"""Tasks registered by name with `pi_jax.tasks.register` (name -> a function making a brax Env)."""
 POLICIES = ("pi", "mlp", "scn", "linear", "nonlinear", "lstm")
 ALGORITHMS = ("ppo", "acktr")
 """`ppo` (pi_jax.learners.ppo: clipped surrogate, Adam, epochs of minibatches) or `acktr` (pi_jax.learners.acktr:
@@ -49,18 +61,49 @@ POLICY_BRANCHES: dict[str, tuple[str, ...]] = {
 """Which branches each `--policy` sums. `pi` is the paper's PI controller."""
 BRANCH_CHOICES = ("all", *POLICY_BRANCHES["pi"])
 """What `--branch` accepts (evaluate, render): the whole policy, or one branch of a `pi` policy alone."""
-GENERALIZED_ONLY = frozenset({"swimmer"})
+GENERALIZED_ONLY = frozenset({"brax-swimmer"})
 """Tasks that brax implements for the `generalized` backend only."""
 
 
+def canonical_task(name: str) -> str:
+    """The task a name means, as configs record it: a Gymnasium id (`Hopper-v5`) for the paper's
+    names in any case (`hopper`, `hopper-v5`), `brax-hopper` for brax's; registered tasks as
+    registered. Unknown names are returned as given (`validated` rejects them)."""
+    if name in TASKS or name in USER_TASKS:
+        return name
+    folded = name.lower()
+    for task in TASKS:
+        if folded in (task.lower(), task.lower().removesuffix("-v5")):
+            return task
+    return name
+
+
+def paper_task(env: str) -> str:
+    """The paper's name of a task (`Hopper-v5` and `brax-hopper` are both its `hopper`): the key
+    of the paper's numbers. Other tasks keep their own name."""
+    short = env.removeprefix("brax-").removesuffix("-v5").lower()
+    return short if short in PAPER_TASKS else env
+
+
+def is_brax_task(env: str) -> bool:
+    return env in BRAX_TASKS
+
+
 def task_backend(task: str, backend: str) -> str:
-    """The backend a task actually runs on: brax's swimmer supports `generalized` only."""
-    return "generalized" if task in GENERALIZED_ONLY else backend
+    """The backend a task actually runs on: Gymnasium's tasks run on MJX, brax's swimmer on
+    `generalized` only."""
+    if task in GENERALIZED_ONLY:
+        return "generalized"
+    return backend if is_brax_task(task) else "mjx"
 
 
 def as_run(config: Config) -> Config:
     """The config as it will actually run and as its run directory records it."""
     return config.replace(backend=task_backend(config.env, config.backend))
+
+
+LEGACY_TASK_NAMES = {task.removeprefix("brax-"): task for task in BRAX_TASKS}
+"""What a saved run's bare task name meant: before pi_jax had Gymnasium's tasks, `hopper` was brax's."""
 
 
 BACKENDS = ("mjx", "generalized", "positional")
@@ -81,8 +124,10 @@ class Config:
     """
 
     # --- task and policy
-    env: str = "hopper"
-    """Task name, one of `TASKS`."""
+    env: str = "Hopper-v5"
+    """Task: one of `TASKS` (the paper's names, like `hopper`, mean Gymnasium's: `canonical_task`),
+    or a name registered with `pi_jax.tasks.register`, or `module:name` (importing `module`
+    registers `name`)."""
     policy: str = "pi"
     """Policy network, one of `POLICIES`."""
     algorithm: str = "ppo"
@@ -90,9 +135,11 @@ class Config:
     seeds: int = 5
     """Number of seeds; seeds 1..seeds are trained together, vmapped."""
     backend: str = "mjx"
-    """Brax physics backend, one of `BACKENDS` (swimmer runs on `generalized` only)."""
-    episode_length: int = 1000
-    """Steps before a time-limit truncation."""
+    """brax's physics backend for brax's tasks, one of `BACKENDS` (brax-swimmer runs on `generalized`
+    only); Gymnasium's tasks always run on `mjx`."""
+    episode_length: int | None = None
+    """Steps before a time-limit truncation; unset (null): the task's own (Gymnasium's: 1000 steps,
+    50 for Reacher-v5; brax's: 1000)."""
     max_ls_iterations: int = 8
     """Cap on MJX's solver line-search iterations (`opt.ls_iterations`; MuJoCo's default is 50,
     which hopper, walker2d and most tasks keep; brax already sets ant and humanoid to 4).
@@ -207,6 +254,10 @@ _HINTS = typing.get_type_hints(Config)
 def _coerce(name: str, value: Any) -> Any:
     """Checks and converts one value to the type of field `name`."""
     hint = _HINTS[name]
+    if typing.get_origin(hint) is types.UnionType:  # `int | None`
+        if value is None:
+            return None
+        hint = next(h for h in typing.get_args(hint) if h is not type(None))
     if hint in (int, float) and isinstance(value, str):
         value = _number(value)  # YAML 1.1 reads `1e-3` (no dot) as a string
     if hint is bool:
@@ -239,6 +290,10 @@ def _number(text: str) -> Any:
 
 
 def _type_name(hint: Any) -> str:
+    if typing.get_origin(hint) is types.UnionType:
+        return " or ".join(_type_name(h) for h in typing.get_args(hint))
+    if hint is type(None):
+        return "null"
     return "a list of ints" if typing.get_origin(hint) is tuple else hint.__name__
 
 
@@ -253,6 +308,21 @@ def from_dict(values: Mapping[str, Any], base: Config | None = None) -> Config:
 
 def load(path: str | pathlib.Path, base: Config | None = None) -> Config:
     """Loads a YAML config file (a mapping of field names to values)."""
+    return from_dict(read_mapping(path), base)
+
+
+def load_saved(path: str | pathlib.Path) -> Config:
+    """Loads the config a run directory saved; a bare task name there (`hopper`) is from before
+    pi_jax had Gymnasium's tasks, and means brax's (`brax-hopper`)."""
+    values = read_mapping(path)
+    env = values.get("env")
+    if isinstance(env, str) and env in LEGACY_TASK_NAMES:
+        values = {**values, "env": LEGACY_TASK_NAMES[env]}
+    return from_dict(values)
+
+
+def read_mapping(path: str | pathlib.Path) -> dict[str, Any]:
+    """The mapping a YAML config file holds (a preset's name finds configs/NAME.yaml)."""
     path = pathlib.Path(path)
     if not path.is_file():
         candidate = CONFIG_DIR / f"{path}.yaml"
@@ -268,7 +338,7 @@ def load(path: str | pathlib.Path, base: Config | None = None) -> Config:
         values = {}
     if not isinstance(values, dict):
         raise ConfigError(f"config file {str(path)!r} must hold a mapping of keys to values")
-    return from_dict(values, base)
+    return values
 
 
 def step_count(text: str, flag: str = "--steps") -> int:
@@ -307,10 +377,29 @@ def _check(condition: bool, message: str) -> None:
         raise ConfigError(message)
 
 
+def _check_task(env: str) -> None:
+    """ConfigError unless `env` names a task: built in, registered, or `module:name` whose module
+    registers `name` when imported."""
+    if env in TASKS or env in USER_TASKS:
+        return
+    module, sep, name = env.partition(":")
+    if sep and module and name:
+        try:
+            importlib.import_module(module)
+        except Exception as error:  # the user's module: any error it raises is the message
+            raise ConfigError(f"env {env!r}: cannot import {module!r}: {first_line(error)}") from None
+        _check(
+            env in USER_TASKS or name in USER_TASKS,
+            f"env {env!r}: importing {module!r} registered no task {name!r} (pi_jax.tasks.register)",
+        )
+        return
+    raise ConfigError(f"unknown env {env!r}; valid envs: {', '.join(TASKS)} (or the paper's names: hopper, ...)")
+
+
 def validated(config: Config) -> Config:
     """Raises ConfigError (one line) for any config that cannot run; returns it otherwise."""
-    c = config
-    _check(c.env in TASKS, f"unknown env {c.env!r}; valid envs: {', '.join(TASKS)}")
+    c = dataclasses.replace(config, env=canonical_task(config.env))
+    _check_task(c.env)
     _check(c.policy in POLICIES, f"unknown policy {c.policy!r}; valid policies: {', '.join(POLICIES)}")
     _check(c.backend in BACKENDS, f"unknown backend {c.backend!r}; valid backends: {', '.join(BACKENDS)}")
     _check(c.algorithm in ALGORITHMS, f"unknown algorithm {c.algorithm!r}; valid algorithms: {', '.join(ALGORITHMS)}")
@@ -326,7 +415,6 @@ def validated(config: Config) -> Config:
         "num_epochs",
         "num_minibatches",
         "updates_per_chunk",
-        "episode_length",
         "checkpoint_every",
         "keep_checkpoints",
         "lstm_hidden_size",
@@ -336,6 +424,10 @@ def validated(config: Config) -> Config:
         "kfac_inverse_every",
     ):
         _check(getattr(c, name) >= 1, f"{name} must be at least 1, got {getattr(c, name)}")
+    _check(
+        c.episode_length is None or c.episode_length >= 1,
+        f"episode_length must be at least 1 (or null: the task's own), got {c.episode_length}",
+    )
     _check(
         c.num_envs % c.num_minibatches == 0,
         f"num_envs ({c.num_envs}) must be divisible by num_minibatches ({c.num_minibatches}): "

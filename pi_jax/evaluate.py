@@ -4,7 +4,8 @@ Runs N full episodes per seed inside one compiled program (seeds and episodes
 vmapped), prints the mean and std of the return per seed and over seeds, and
 writes them to RUN_DIR/eval.json. `--branch all` on a `pi` run also evaluates
 each branch of the trained policy alone (the paper's ablation); the branch is a
-traced input, so every branch reuses the same compiled program.
+traced input, so every branch reuses the same compiled program. `--gymnasium` also runs
+the policies in Gymnasium itself (C MuJoCo) and prints what they keep of their MJX return.
 """
 
 from __future__ import annotations
@@ -27,6 +28,14 @@ def format_report(report: dict[str, Any]) -> str:
     for name, result in report["branches"].items():
         per_seed = ", ".join(f"seed {s}: {r['mean']:.1f} +- {r['std']:.1f}" for s, r in result["per_seed"].items())
         lines.append(f"  {name:>9}: {result['mean']:.1f} +- {result['std']:.1f} over seeds ({per_seed})")
+    if "gymnasium" in report:
+        gym, mjx = report["gymnasium"], report["branches"].get("all", {"mean": 0.0})
+        per_seed = ", ".join(f"seed {s}: {r['mean']:.1f}" for s, r in gym["per_seed"].items())
+        kept = f"{gym['mean'] / mjx['mean']:.0%} of the MJX return" if mjx["mean"] > 0 else "MJX return not positive"
+        lines.append(
+            f"  in Gymnasium {gym['task']} (C MuJoCo): {gym['mean']:.1f} +- {gym['std']:.1f} over seeds "
+            f"({per_seed}); {kept}"
+        )
     return "\n".join(lines)
 
 
@@ -51,6 +60,11 @@ def main(argv: list[str] | None = None) -> int:
         help="act with the Gaussian mean (default)",
     )
     mode.add_argument("--stochastic", dest="deterministic", action="store_false", help="sample actions")
+    parser.add_argument(
+        "--gymnasium",
+        action="store_true",
+        help="also run the (deterministic) policies in Gymnasium itself, C MuJoCo, and compare",
+    )
     args = parser.parse_args(argv)
     if args.episodes < 1:
         exit_with_error(parser, f"--episodes must be at least 1, got {args.episodes}")
@@ -58,6 +72,10 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         report = evaluate(args.run_dir, args.episodes, args.branch, args.seed, args.deterministic, args.step)
+        if args.gymnasium:
+            from pi_jax.evaluation.gymnasium_transfer import evaluate_in_gymnasium
+
+            report["gymnasium"] = evaluate_in_gymnasium(args.run_dir, args.episodes, report["seeds"], args.step)
     except UserError as error:
         exit_with_error(parser, error)
     from pi_jax.evaluation.policy import locate

@@ -16,7 +16,7 @@ from pi_jax.tasks.envs import Env
 
 @pytest.fixture(scope="module")
 def env():
-    return Env("inverted_pendulum")
+    return Env("brax-inverted_pendulum")
 
 
 def acktr_config(policy, **changes):
@@ -147,7 +147,7 @@ def test_acktr_learns_inverted_pendulum(policy, tmp_path):
     from pi_jax.run.experiment import train
 
     config = config_lib.load("acktr").replace(
-        env="inverted_pendulum", policy=policy, seeds=4, total_steps=100_000, num_envs=16, updates_per_chunk=10
+        env="brax-inverted_pendulum", policy=policy, seeds=4, total_steps=100_000, num_envs=16, updates_per_chunk=10
     )
     _, summary = train(config, tmp_path / "run", progress=False, tensorboard=False)
     seeds = summary["per_seed"].values()

@@ -77,17 +77,18 @@ def test_random_scores_round_trip_and_a_bad_file_is_a_config_error(tmp_path):
     assert read_random_scores(tmp_path / "r.csv") == {"hopper": 14.25}
     with pytest.raises(ValueError, match="cannot read random-policy scores"):
         read_random_scores(tmp_path / "missing.csv")
-    assert set(read_random_scores()) >= {"hopper", "walker2d", "halfcheetah", "ant", "humanoid", "reacher"}
+    tasks = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid", "reacher")
+    assert set(read_random_scores()) >= {f"brax-{t}" for t in tasks}
 
 
 def test_report_of_the_committed_hopper_runs_writes_the_aggregates(tmp_path):
-    cells = sorted((ROOT / "results" / "table1").glob("hopper-*"))
-    assert [c.name for c in cells] == ["hopper-mlp", "hopper-pi", "hopper-scn"]
+    cells = sorted((ROOT / "results" / "table1").glob("brax-hopper-*"))
+    assert [c.name for c in cells] == ["brax-hopper-mlp", "brax-hopper-pi", "brax-hopper-scn"]
     result = write_report(cells, tmp_path)
-    assert result["aggregates"]["tasks"] == ["hopper"]
+    assert result["aggregates"]["tasks"] == ["brax-hopper"]
     assert set(result["aggregates"]["per_policy"]) == {"pi", "scn", "mlp"}
-    random, best = read_random_scores()["hopper"], paper_table()[("hopper", "final_reward", "pi")]
-    per_seed = json.loads((ROOT / "results/table1/hopper-pi/summary.json").read_text())["per_seed"]
+    random, best = read_random_scores()["brax-hopper"], paper_table()[("hopper", "final_reward", "pi")]
+    per_seed = json.loads((ROOT / "results/table1/brax-hopper-pi/summary.json").read_text())["per_seed"]
     expected = np.mean([(s["final_reward"] - random) / (best - random) for s in per_seed.values()])
     assert result["aggregates"]["per_policy"]["pi"]["mean"][0] == pytest.approx(expected)
     assert "| pi | " in (tmp_path / "aggregate.md").read_text()

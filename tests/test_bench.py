@@ -16,7 +16,7 @@ def test_bench_runs_on_a_tiny_size_and_writes_json(tmp_path, capsys):
         "--config",
         "tiny",
         "--env",
-        "inverted_pendulum",
+        "brax-inverted_pendulum",
         "--seeds",
         "2",
         "--updates",

@@ -20,7 +20,7 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["--env", "pong"], "unknown env 'pong'; valid envs: ant, halfcheetah, hopper"),
+        (["--env", "pong"], "unknown env 'pong'; valid envs: Hopper-v5, Walker2d-v5"),
         (["--policy", "gru"], "unknown policy 'gru'; valid policies: pi, mlp, scn, linear, nonlinear, lstm"),
         (["--seeds", "0"], "seeds must be at least 1"),
         (["--steps", "0"], "total_steps must be at least 1"),
@@ -100,7 +100,7 @@ def test_tiny_run_writes_config_metrics_summary_and_tensorboard(tiny_config, tmp
 
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["status"] == "completed"
-    assert (summary["env"], summary["policy"], summary["seeds"]) == ("inverted_pendulum", "pi", [1, 2])
+    assert (summary["env"], summary["policy"], summary["seeds"]) == ("brax-inverted_pendulum", "pi", [1, 2])
     assert summary["env_steps_per_seed"] == c.env_steps_per_seed
     assert summary["env_steps_per_second"] > 0 and summary["compile_seconds"] > 0
     assert summary["lstm_loops"] in ("cpu kernel", "xla") and summary["lstm_loops_reason"]
@@ -110,7 +110,7 @@ def test_tiny_run_writes_config_metrics_summary_and_tensorboard(tiny_config, tmp
     for seed in ("1", "2"):
         curve = [float(r["episode_return"]) for r in rows if r["seed"] == seed and r["episode_return"]]
         assert summary["per_seed"][seed]["average_reward"] == pytest.approx(sum(curve) / len(curve), rel=1e-5)
-        assert 0 < summary["per_seed"][seed]["final_reward"] <= c.episode_length
+        assert 0 < summary["per_seed"][seed]["final_reward"] <= 1000  # brax's time limit
     assert summary["mean"]["average_reward"] == pytest.approx(
         (summary["per_seed"]["1"]["average_reward"] + summary["per_seed"]["2"]["average_reward"]) / 2
     )

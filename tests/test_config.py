@@ -31,7 +31,7 @@ def test_derived_sizes():
 @pytest.mark.parametrize(
     "values, message",
     [
-        ({"env": "pong"}, "unknown env 'pong'; valid envs: ant, halfcheetah"),
+        ({"env": "pong"}, "unknown env 'pong'; valid envs: Hopper-v5, Walker2d-v5"),
         ({"policy": "gru"}, "unknown policy 'gru'; valid policies: pi, mlp"),
         ({"seeds": 0}, "seeds must be at least 1"),
         ({"total_steps": 0}, "total_steps must be at least 1"),
@@ -66,3 +66,16 @@ def test_unreadable_config_file(tmp_path):
     bad.write_text("num_envs: [unclosed\n")
     with pytest.raises(ConfigError, match="cannot read config file"):
         config_lib.load(bad)
+
+
+def test_the_papers_names_mean_gymnasiums_tasks_and_brax_keeps_its_own_names():
+    assert [config_lib.canonical_task(n) for n in ("hopper", "Hopper-v5", "hopper-v5", "HOPPER")] == ["Hopper-v5"] * 4
+    assert config_lib.canonical_task("brax-hopper") == "brax-hopper"
+    assert config_lib.load("paper").env == "Hopper-v5"
+    assert {config_lib.paper_task(t) for t in ("Hopper-v5", "brax-hopper", "hopper")} == {"hopper"}
+
+
+def test_a_saved_run_from_before_gymnasiums_tasks_reads_as_brax(tmp_path):
+    (tmp_path / "config.yaml").write_text("env: walker2d\npolicy: mlp\n")
+    assert config_lib.load_saved(tmp_path / "config.yaml").env == "brax-walker2d"
+    assert config_lib.load(tmp_path / "config.yaml").env == "Walker2d-v5"  # a preset: today's meaning

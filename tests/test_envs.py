@@ -13,13 +13,13 @@ pytestmark = pytest.mark.slow  # builds and steps MJX tasks
 def test_every_task_builds_by_name(task):
     env = Env(task)
     assert env.observation_size > 0 and env.action_size > 0
-    assert env.backend == ("generalized" if task == "swimmer" else "mjx")
+    assert env.backend == ("generalized" if task == "brax-swimmer" else "mjx")
 
 
 def test_observation_size_comes_from_a_traced_reset_never_an_eager_one():
     # brax's own observation_size runs reset eagerly: 1.4 s and 8 MB more at every
     # checkpoint of a hopper run. The size must come from shapes alone.
-    env = Env("inverted_pendulum")
+    env = Env("brax-inverted_pendulum")
     traced = []
     reset = env.brax_env.reset
     env.brax_env.reset = lambda key: traced.append(isinstance(key, jax.core.Tracer)) or reset(key)
@@ -29,14 +29,15 @@ def test_observation_size_comes_from_a_traced_reset_never_an_eager_one():
 
 
 def test_line_search_cap_lowers_but_never_raises_the_task_setting():
-    assert Env("hopper").brax_env.sys.opt.ls_iterations == 50  # MuJoCo's default, kept by brax
-    assert Env("hopper", max_ls_iterations=8).brax_env.sys.opt.ls_iterations == 8
-    assert Env("hopper", max_ls_iterations=100).brax_env.sys.opt.ls_iterations == 50
-    assert Env("ant", max_ls_iterations=8).brax_env.sys.opt.ls_iterations == 4  # brax's own
+    assert Env("brax-hopper").brax_env.sys.opt.ls_iterations == 50  # MuJoCo's default, kept by brax
+    assert Env("brax-hopper", max_ls_iterations=8).brax_env.sys.opt.ls_iterations == 8
+    assert Env("brax-hopper", max_ls_iterations=100).brax_env.sys.opt.ls_iterations == 50
+    assert Env("brax-ant", max_ls_iterations=8).brax_env.sys.opt.ls_iterations == 4  # brax's own
+    assert Env("Hopper-v5", max_ls_iterations=8).brax_env.sys.opt.ls_iterations == 8
 
 
 def test_time_limit_truncates_resets_and_keeps_the_final_observation():
-    env = Env("inverted_pendulum", episode_length=3)
+    env = Env("brax-inverted_pendulum", episode_length=3)
 
     def run(key):
         state = env.reset(key)
@@ -61,7 +62,7 @@ def test_time_limit_truncates_resets_and_keeps_the_final_observation():
 def test_swimmer_steps_through_brax_fluid_forces():
     # brax 0.14.2's fluid model calls jnp.clip(a_min=...), a TypeError on jax 0.10 without
     # pi_jax.tasks.envs' shim; the swimmer moves through water, so its forces must be finite
-    env = Env("swimmer")
+    env = Env("brax-swimmer")
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     state, info = jax.jit(env.step)(state, jnp.ones(env.action_size))
     assert np.isfinite(np.asarray(state.obs)).all() and np.isfinite(float(info.reward))

@@ -44,8 +44,8 @@ def test_runs_that_differ_in_length_or_saving_alone_are_not_variants():
 
 def test_a_tasks_own_default_is_not_a_variant():
     """brax's swimmer runs on `generalized` only (config.as_run); every other task on mjx."""
-    swimmer = run(env="swimmer", backend="generalized")
-    runs = [run(), swimmer, run(env="swimmer", backend="generalized", lstm_layers=2)]
+    swimmer = run(env="brax-swimmer", backend="generalized")
+    runs = [run(), swimmer, run(env="brax-swimmer", backend="generalized", lstm_layers=2)]
     assert [r.policy for r in with_variant_labels(runs)] == ["pi", "pi", "pi[lstm_layers=2]"]
     assert [r.policy for r in with_variant_labels([run(), run(backend="positional")])] == [
         "pi",

@@ -58,7 +58,7 @@ def copy_of_run(resumed_run, tmp_path):
 @pytest.mark.parametrize(
     "extra, message",
     [
-        (["--env", "hopper"], "cannot resume .* with env='hopper': the run was trained with env='inverted_pendulum'"),
+        (["--env", "hopper"], "cannot resume .* with env='Hopper-v5': the run was trained with env='brax-inverted_p"),
         (["--policy", "mlp"], "with policy='mlp'"),
         (["--seeds", "3"], "with seeds=3"),
         (["--set", "lstm_hidden_size=16"], "with lstm_hidden_size=16"),

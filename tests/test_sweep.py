@@ -36,7 +36,7 @@ sweep = run_sweep
         ({"out": "x", "grid": {"polcy": ["pi"]}}, "unknown config key 'polcy' in the sweep grid"),
         ({"out": "x", "grid": {"seeds": [1, 2]}}, "give seeds and steps at the top of the sweep file"),
         ({"out": "x", "grid": {"policy": ["pi", "gru"]}}, "sweep cell {'policy': 'gru'}: unknown policy 'gru'"),
-        ({"out": "x", "grid": [{"policy": ["pi"]}, {"policy": ["pi", "mlp"]}]}, "lists cell 'hopper-pi' twice"),
+        ({"out": "x", "grid": [{"policy": ["pi"]}, {"policy": ["pi", "mlp"]}]}, "lists cell 'Hopper-v5-pi' twice"),
         ({"out": "x", "steps": "1e-3", "grid": {"policy": ["pi"]}}, "--steps expects a whole number"),
     ],
 )
@@ -60,15 +60,15 @@ def test_a_union_of_grids_names_every_varied_key_and_each_command_rebuilds_its_c
         grid=[
             {"env": ["hopper"], "policy": ["linear", "lstm"]},
             {"env": ["hopper"], "policy": ["pi"], "lstm_hidden_size": [128]},
-            {"env": ["swimmer"], "nonlinear_hidden_sizes": [[32, 32]]},
+            {"env": ["brax-swimmer"], "nonlinear_hidden_sizes": [[32, 32]]},
         ],
     )
     cells = load_sweep(str(path)).cells
     assert [c.name for c in cells] == [
-        "hopper-linear",
+        "hopper-linear",  # named as the sweep file writes the task
         "hopper-lstm",
         "hopper-pi-lstm_hidden_size=128",
-        "swimmer-pi-nonlinear_hidden_sizes=32,32",
+        "brax-swimmer-pi-nonlinear_hidden_sizes=32,32",
     ]
     for cell in cells:
         assert cell.run_dir == tmp_path / "out" / cell.name
@@ -82,31 +82,26 @@ def test_a_union_of_grids_names_every_varied_key_and_each_command_rebuilds_its_c
 
 
 def test_the_shipped_sweeps_are_the_papers_table_and_ablations():
-    table = load_sweep("table1").cells
-    assert [c.name for c in table[:3]] == ["hopper-pi", "hopper-scn", "hopper-mlp"]
-    assert {c.config.env for c in table} == {
-        "ant",
-        "halfcheetah",
-        "hopper",
-        "humanoid",
-        "reacher",
-        "swimmer",
-        "walker2d",
-    }
+    table = load_sweep("table1").cells  # the committed campaign, on brax's tasks
+    assert [c.name for c in table[:3]] == ["brax-hopper-pi", "brax-hopper-scn", "brax-hopper-mlp"]
+    assert {c.config.env for c in table} == {f"brax-{t}" for t in config_lib.PAPER_TASKS}
     assert len(table) == 21
+    gym = load_sweep("gym").cells  # the paper's main tasks as Gymnasium defines them
+    assert [c.name for c in gym[:3]] == ["Hopper-v5-pi", "Hopper-v5-scn", "Hopper-v5-mlp"]
+    assert {c.config.env for c in gym} == {"Hopper-v5", "Walker2d-v5", "HalfCheetah-v5"} and len(gym) == 9
     paper = config_lib.load("paper")
     for cell in table:
         assert cell.config.seeds == 5 and cell.config.total_steps == 2_000_000
         assert cell.config.replace(env=paper.env, policy=paper.policy, backend=paper.backend) == paper
     ablations = {c.name: c.config for c in load_sweep("ablations").cells}
     assert {
-        "hopper-linear",
-        "hopper-nonlinear",
-        "hopper-lstm",
-        "hopper-pi-lstm_hidden_size=128",
-        "hopper-pi-lstm_layers=2",
+        "brax-hopper-linear",
+        "brax-hopper-nonlinear",
+        "brax-hopper-lstm",
+        "brax-hopper-pi-lstm_hidden_size=128",
+        "brax-hopper-pi-lstm_layers=2",
     } <= set(ablations)
-    assert ablations["hopper-pi-lstm_layers=2"].lstm_layers == 2
+    assert ablations["brax-hopper-pi-lstm_layers=2"].lstm_layers == 2
 
 
 def test_a_negative_stall_limit_exits_2_with_one_line(capsys):

@@ -115,7 +115,7 @@ def test_pi_learns_inverted_pendulum(tmp_path):
 
     config = config_lib.from_dict(
         {
-            "env": "inverted_pendulum",
+            "env": "brax-inverted_pendulum",
             "policy": "pi",
             "seeds": 4,
             "total_steps": 40_000,

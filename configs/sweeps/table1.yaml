@@ -9,5 +9,5 @@ out: results/table1
 seeds: 5
 steps: 2e6
 grid:
-  env: [hopper, walker2d, halfcheetah, ant, humanoid, reacher, swimmer]
+  env: [brax-hopper, brax-walker2d, brax-halfcheetah, brax-ant, brax-humanoid, brax-reacher, brax-swimmer]
   policy: [pi, scn, mlp]

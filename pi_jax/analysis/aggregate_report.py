@@ -24,6 +24,7 @@ import numpy as np
 from pi_jax.analysis import aggregate
 from pi_jax.analysis.markdown import table_lines
 from pi_jax.analysis.random_scores import RANDOM_SCORES, read_random_scores
+from pi_jax.config import paper_task
 
 CONFIDENCE = 0.95
 BOOTSTRAP_REPS = 20_000
@@ -46,7 +47,7 @@ def normalise(score: float, random: float, reference: float) -> float:
 
 def paper_best(published: Mapping[tuple[str, str, str], float], task: str) -> float | None:
     """The best final reward of any policy on `task` in the paper's Table 1 (None if absent)."""
-    values = [v for (t, metric, _), v in published.items() if t == task and metric == "final_reward"]
+    values = [v for (t, metric, _), v in published.items() if t == paper_task(task) and metric == "final_reward"]
     return max(values) if values else None
 
 

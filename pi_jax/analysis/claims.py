@@ -10,6 +10,7 @@ import math
 from collections.abc import Sequence
 
 from pi_jax.analysis.runs import METRICS
+from pi_jax.config import paper_task
 
 
 def _mean(stats, env: str, metric: str, policy: str) -> float:
@@ -48,9 +49,9 @@ def claim_notes(stats, published, envs: Sequence[str]) -> list[str]:
             won = sum(pi > other for pi, other in ours)
             part = f"PI > {rival.upper()} on {won} of {len(ours)} tasks, mean gain {mean_gain(ours):+.0%}"
             theirs = [
-                (published[(e, metric, "pi")], published[(e, metric, rival)])
-                for e in tasks
-                if (e, metric, rival) in published and (e, metric, "pi") in published
+                (published[(p, metric, "pi")], published[(p, metric, rival)])
+                for p in map(paper_task, tasks)
+                if (p, metric, rival) in published and (p, metric, "pi") in published
             ]
             if theirs:
                 won = sum(pi > other for pi, other in theirs)

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from pi_jax.config import PAPER_TASKS, POLICIES, Config, ConfigError, as_run
+from pi_jax.config import PAPER_TASKS, POLICIES, Config, ConfigError, as_run, is_brax_task, paper_task
 from pi_jax.run.directory import load_run_config, read_metrics
 
 TABLE_POLICIES = ("pi", "scn", "mlp")
@@ -130,9 +130,17 @@ def _number(value: Any) -> float:
 
 
 def in_table_order(runs: Sequence[RunCurves]) -> list[RunCurves]:
-    """Runs by task (the paper's tasks in its order, then the others as given), then by policy."""
-    tasks = list(dict.fromkeys((*PAPER_TASKS, *(r.env for r in runs))))
-    return sorted(runs, key=lambda r: (tasks.index(r.env), policy_order(r.policy)))
+    """Runs by task (the paper's tasks in its order, each Gymnasium's before brax's, then the
+    others as given), then by policy."""
+    others = list(dict.fromkeys(r.env for r in runs))
+
+    def task_order(env: str) -> tuple[int, bool, int]:
+        paper = paper_task(env)
+        if paper in PAPER_TASKS:
+            return PAPER_TASKS.index(paper), is_brax_task(env), 0
+        return len(PAPER_TASKS), False, others.index(env)
+
+    return sorted(runs, key=lambda r: (*task_order(r.env), policy_order(r.policy)))
 
 
 def policy_label(policy: str, algorithm: str) -> str:

@@ -15,7 +15,7 @@ import numpy as np
 from pi_jax.analysis.claims import beats_all, claim_notes
 from pi_jax.analysis.markdown import table_lines
 from pi_jax.analysis.runs import METRICS, TABLE_POLICIES, RunCurves, policy_order
-from pi_jax.config import DATA_DIR
+from pi_jax.config import DATA_DIR, paper_task
 
 PAPER_TABLE = DATA_DIR / "paper_table1.csv"
 
@@ -76,7 +76,7 @@ def table_rows(runs: Sequence[RunCurves], paper: bool = False) -> Table:
         row = [env]
         for source, metric, policy in columns:
             if source == "paper":
-                value = published.get((env, metric, policy))
+                value = published.get((paper_task(env), metric, policy))
                 row.append("" if value is None else f"{value:g}")
                 continue
             mean, std, n, seeds = stats.get((env, metric, policy), (math.nan, math.nan, 0, 0))

@@ -29,7 +29,7 @@ def episode_returns(env, module, config, tree, weights, key, episodes: int, dete
 
 def play_episodes(env, module, config, tree, weights, key, episodes: int, deterministic: bool, record=None):
     """One seed's `episodes` full episodes from fresh resets, side by side for
-    `config.episode_length` steps, each counted until its first end (no auto-reset counted).
+    `env.episode_length` steps, each counted until its first end (no auto-reset counted).
 
     Returns (returns [episodes], trace): `trace` holds, for every step t the policy acted at,
     `record(brax_state)` of the state it saw [T, episodes, ...] (None without `record`), the
@@ -53,7 +53,7 @@ def play_episodes(env, module, config, tree, weights, key, episodes: int, determ
         return (env_state, policy_carry, alive, total, False), trace
 
     init = (state, module.initial_carry((episodes,)), jnp.ones(episodes, bool), jnp.zeros(episodes), True)
-    (_, _, _, total, _), trace = jax.lax.scan(step, init, jax.random.split(act_key, config.episode_length))
+    (_, _, _, total, _), trace = jax.lax.scan(step, init, jax.random.split(act_key, env.episode_length))
     return total, trace
 
 

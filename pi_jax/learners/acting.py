@@ -1,7 +1,7 @@
 """One step of acting, written once for training rollouts, evaluation and `Policy`.
 
     raw obs [N, obs] --normalize_observations--> policy_mean --> mean [N, A]
-        --(Gaussian sample while training)--> step_envs (clip to [-1, 1], step every env)
+        --(Gaussian sample while training)--> step_envs (clip to the action range, step every env)
 
 Everything here is for one seed's batch of N environments and pure.
 """
@@ -21,9 +21,6 @@ from brax.training.acme import running_statistics
 
 OBS_CLIP = 10.0
 """Normalised observations are clipped to +-OBS_CLIP (as Baselines' VecNormalize)."""
-
-ACTION_LOW, ACTION_HIGH = -1.0, 1.0
-"""The action range of every brax task; actions are clipped to it, their log-probs are not."""
 
 
 def normalize_observations(obs: jax.Array, obs_stats, enabled: bool = True) -> jax.Array:
@@ -51,5 +48,7 @@ def weighted_mean(module, params, carry, obs, starts, weights):
 
 
 def step_envs(env, env_state, actions: jax.Array):
-    """Steps every environment [N] with `actions` [N, A] clipped to the action range."""
-    return jax.vmap(env.step)(env_state, jnp.clip(actions, ACTION_LOW, ACTION_HIGH))
+    """Steps every environment [N] with `actions` [N, A] clipped to the task's action range
+    (`env.action_low`, `env.action_high`), as SB3 and CleanRL clip to Gymnasium's action space;
+    their log-probs are not clipped."""
+    return jax.vmap(env.step)(env_state, jnp.clip(actions, env.action_low, env.action_high))

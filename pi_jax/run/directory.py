@@ -54,7 +54,7 @@ def load_run_config(run_dir: str | pathlib.Path) -> Config:
     path = pathlib.Path(run_dir) / "config.yaml"
     if not path.is_file():
         raise ConfigError(f"{str(run_dir)!r} is not a pi_jax run directory (no config.yaml)")
-    return config_lib.load(path)
+    return config_lib.load_saved(path)
 
 
 LOCK_FILE = ".lock"

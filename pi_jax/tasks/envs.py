@@ -1,4 +1,4 @@
-"""The environment layer: brax tasks behind a narrow, single-environment interface.
+"""The environment layer: any task (Gymnasium's, brax's, a user's) behind a narrow, single-environment interface.
 
 Everything else in pi_jax sees only `Env`: `reset(key) -> EnvState` and
 `step(state, action) -> (EnvState, StepInfo)` for ONE environment (callers
@@ -22,19 +22,20 @@ from __future__ import annotations
 import functools
 import inspect
 import types
-import warnings
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from pi_jax.console import quiet  # noqa: F401  (before brax: drops known, harmless messages)
 
 # isort: split
-from brax import envs as brax_envs
 from flax import struct
 
-from pi_jax.config import BACKENDS, TASKS, task_backend
+from pi_jax.config import BACKENDS, canonical_task, task_backend
+from pi_jax.tasks.mujoco_task import MujocoTask
+from pi_jax.tasks.registry import make_task
 
 
 class _NumpyWithClipBounds(types.ModuleType):
@@ -96,25 +97,25 @@ class StepInfo(NamedTuple):
 
 
 class Env:
-    """One brax task with episode time limit and automatic reset; pure methods."""
+    """One task with episode time limit and automatic reset; pure methods.
+
+    `episode_length` None is the task's own time limit (a `MujocoTask`'s `time_limit`; 1000 for
+    brax's tasks).
+    """
 
     def __init__(
         self,
         task: str,
         backend: str = "mjx",
-        episode_length: int = 1000,
+        episode_length: int | None = None,
         max_ls_iterations: int | None = None,
     ):
-        if task not in TASKS:
-            raise ValueError(f"unknown env {task!r}; valid envs: {', '.join(TASKS)}")
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend {backend!r}; valid backends: {', '.join(BACKENDS)}")
-        self.task = task
-        self.backend = task_backend(task, backend)
-        self.episode_length = episode_length
-        with warnings.catch_warnings():  # brax's notice that it is no longer maintained
-            warnings.simplefilter("ignore", UserWarning)
-            self._env = brax_envs.get_environment(task, backend=self.backend)
+        self.task = canonical_task(task)
+        self.backend = task_backend(self.task, backend)
+        self._env = make_task(self.task, self.backend)
+        self.episode_length = getattr(self._env, "time_limit", 1000) if episode_length is None else episode_length
         if (
             max_ls_iterations is not None
             and self.backend == "mjx"
@@ -152,6 +153,22 @@ class Env:
     @property
     def action_size(self) -> int:
         return int(self._env.action_size)
+
+    @functools.cached_property
+    def action_low(self) -> float | np.ndarray:
+        """Lower end of the action range: a MuJoCo task's actuator ctrlrange (Gymnasium's action
+        space; Humanoid-v5's is +-0.4), -1 for brax's tasks."""
+        return self._action_range()[0]
+
+    @functools.cached_property
+    def action_high(self) -> float | np.ndarray:
+        return self._action_range()[1]
+
+    def _action_range(self):
+        if isinstance(self._env, MujocoTask):
+            ctrlrange = np.asarray(self._env.sys.mj_model.actuator_ctrlrange, np.float32)
+            return ctrlrange[:, 0], ctrlrange[:, 1]
+        return -1.0, 1.0
 
     def reset(self, key: jax.Array) -> EnvState:
         core = self._brax_reset(key)
