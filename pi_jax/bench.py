@@ -1,6 +1,7 @@
-"""Throughput benchmark: `python -m pi_jax.bench [--env hopper] [--policy pi] [--seeds 5] [--updates N]`.
+"""Throughput benchmark: `python -m pi_jax.bench [--env hopper ...] [--policy pi] [--seeds 5] [--updates N]`.
 
-Measures, in one run on one machine:
+Measures, in one run on one machine, for each task given (`--env Hopper-v5 brax-hopper`: a
+Gymnasium task beside brax's):
   1. physics-only throughput of the trainer's own environment layer (`pi_jax.tasks.envs.Env`, with
      the config's solver setting), random actions in [-1, 1], inside one compiled `lax.scan`:
      all seeds x envs in one vmapped batch, and the same total envs split into groups that run
@@ -12,7 +13,7 @@ Measures, in one run on one machine:
   4. peak resident memory.
 Every timing is the fastest of three calls of a compiled function after two untimed ones (MJX
 >= 3.3.3 may compile a function a second time when fed its own output), because single calls
-vary from run to run on a shared machine. It prints each figure and writes them as JSON.
+vary from run to run on a shared machine. It prints each figure and writes them as JSON (one object; a list of them for several tasks).
 On a GPU, give a larger batch with `--envs-per-seed N` and `--set rollout_batching=vmap`.
 This is a benchmark, not a test: nothing asserts a speed.
 """
@@ -119,7 +120,7 @@ def layout_name(groups: int, group_size: int, devices: int) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m pi_jax.bench", description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="hopper")
+    parser.add_argument("--env", nargs="+", default=["hopper"], help="one task or several, benched one after another")
     parser.add_argument("--policy", default="pi")
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--updates", type=int, default=8, help="updates per timed trainer call")
@@ -142,11 +143,13 @@ def main(argv: list[str] | None = None) -> int:
     from pi_jax.errors import UserError, exit_with_error
 
     try:
-        values = {"env": args.env, "policy": args.policy, "seeds": args.seeds}
-        if args.envs_per_seed:
-            values["num_envs"] = args.envs_per_seed
-        values.update(config_lib.parse_override(text) for text in args.set)
-        config = config_lib.from_dict(values, base=config_lib.load(args.config))
+        configs = []
+        for env in args.env:
+            values = {"env": env, "policy": args.policy, "seeds": args.seeds}
+            if args.envs_per_seed:
+                values["num_envs"] = args.envs_per_seed
+            values.update(config_lib.parse_override(text) for text in args.set)
+            configs.append(config_lib.from_dict(values, base=config_lib.load(args.config)))
         if args.updates < 1 or args.physics_steps < 1:
             raise ConfigError("--updates and --physics-steps must be at least 1")
         from pi_jax.models import lstm_path
@@ -155,6 +158,21 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as error:
         exit_with_error(parser, error)
 
+    results = [bench(config, args) for config in configs]
+    if len(results) > 1:
+        print("\ntask, physics only at its best layout, trainer (env steps/s):")
+        for r in results:
+            best = r["physics_env_steps_per_second"][r["best_physics_layout"]]
+            print(f"  {r['env']:>16}: {best:>9,.0f}  {r['trainer']['env_steps_per_second']:>9,.0f}")
+    with open(args.out, "w") as f:
+        json.dump(results[0] if len(results) == 1 else results, f, indent=2)
+    print(f"written to {args.out}")
+    return 0
+
+
+def bench(config, args) -> dict:
+    """Every figure of the module docstring for one config; prints them as it goes."""
+    print(f"{config.env} / {config.policy}, {config.seeds} seeds:", flush=True)
     from pi_jax.run.devices import seed_devices
     from pi_jax.run.resources import peak_memory_mb
     from pi_jax.tasks.envs import Env
@@ -215,10 +233,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{result['trainer_vs_best_physics']:.0%} of the best physics-only layout ({best_layout}); "
         f"peak memory {result['peak_memory_mb']:,.0f} MB"
     )
-    with open(args.out, "w") as f:
-        json.dump(result, f, indent=2)
-    print(f"written to {args.out}")
-    return 0
+    return result
 
 
 if __name__ == "__main__":

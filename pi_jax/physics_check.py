@@ -23,8 +23,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", help="also write the results as JSON here")
     args = parser.parse_args(argv)
 
-    from pi_jax.config import GENERALIZED_ONLY, TASKS
+    from pi_jax.config import GENERALIZED_ONLY, TASKS, canonical_task
     from pi_jax.errors import exit_with_error
+
+    args.env = canonical_task(args.env)
 
     try:
         settings = [int(s) for s in args.ls_iterations.split(",") if s.strip()]

@@ -36,3 +36,8 @@ def test_evaluate_bad_inputs(copy_of_run, tmp_path, capsys):
     assert "not a pi_jax run directory" in error_line(evaluate_main, [str(tmp_path)], capsys)
     assert "seed 9 is not in this run" in error_line(evaluate_main, [str(copy_of_run), "--seed", "9"], capsys)
     assert "no checkpoint for update 3" in error_line(evaluate_main, [str(copy_of_run), "--step", "3"], capsys)
+
+
+def test_gymnasium_needs_a_task_gymnasium_has(copy_of_run, capsys):
+    message = error_line(evaluate_main, [str(copy_of_run), "--episodes", "1", "--gymnasium"], capsys)
+    assert "--gymnasium: the run's task 'brax-inverted_pendulum' has no Gymnasium version here" in message

@@ -103,13 +103,20 @@ def c_mujoco_one_steps(
 
 
 def mjx_env_step(brax_env, model, pipeline_state, action):
-    """One env step of brax's MJX pipeline with `model`: `n_frames` physics steps at `action`."""
+    """One env step of brax's MJX pipeline with `model`: `n_frames` physics steps at `action`
+    (with C MuJoCo's capsule-plane contact frames where the task has them, as a `MujocoTask`)."""
+    import contextlib
+
     import jax
+
+    from pi_jax.tasks.c_contact_frames import c_contact_frames
+    from pi_jax.tasks.mujoco_task import MujocoTask
 
     def physics_step(state, _):
         return brax_env._pipeline.step(model, state, action), None
 
-    return jax.lax.scan(physics_step, pipeline_state, None, brax_env._n_frames)[0]
+    with c_contact_frames() if isinstance(brax_env, MujocoTask) else contextlib.nullcontext():
+        return jax.lax.scan(physics_step, pipeline_state, None, brax_env._n_frames)[0]
 
 
 def compare(task: str, ls_iterations: list[int], steps: int = 200, seed: int = 0) -> list[Comparison]:

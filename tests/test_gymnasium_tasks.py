@@ -1,0 +1,118 @@
+"""The seven MJX tasks are Gymnasium's v5 tasks: one step from the states Gymnasium visits gives
+what `gymnasium.make(...)` gives, resets draw the same distribution, and the spaces and time
+limits are Gymnasium's.
+
+Tolerances, from measured float32 error (docs/gymnasium-tasks.md has the table): MJX runs in
+float32 with the trainer's solver setting (`max_ls_iterations` 8), Gymnasium in float64. The
+largest one-step differences over 300 transitions per task were 4e-4 in qvel, 2e-5 in
+reward and, relative to the value, 2e-3 in an observation (Humanoid's actuator and contact
+forces, which reach thousands). A transition is "close" when every quantity is within
+`ATOL + RTOL * |Gymnasium's value|`. Two tasks have transitions that are not, contact events at
+the activation boundary: an Ant foot within float32 rounding of the contact margin touches in
+one computation and not in the other (2-7% of its random-action transitions over seeds 0-3;
+the worst moved qvel by 0.3), and a Humanoid contact force differs by 0.04-0.2 where the
+solvers (Gymnasium's PGS, MJX's Newton) split a contact's force differently (0-0.3%). The test
+allows Ant 10% and Humanoid 2% of them, every other task none.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+import jax
+import numpy as np
+import pytest
+
+from pi_jax import config as config_lib
+from pi_jax.config import GYMNASIUM_TASKS
+from pi_jax.tasks import gymnasium_check
+from pi_jax.tasks.envs import Env
+
+pytestmark = pytest.mark.slow  # one MJX program per task
+
+ATOL, RTOL = 1e-3, 1e-3
+NOT_CLOSE_ALLOWED = {"Ant-v5": 0.10, "Humanoid-v5": 0.02}
+TERMINATING = {"Hopper-v5", "Walker2d-v5", "Ant-v5", "Humanoid-v5"}
+
+
+def trained_env(task_id: str) -> Env:
+    """The task as the paper preset trains on it (its solver setting included)."""
+    return Env.from_config(config_lib.load("paper").replace(env=task_id))
+
+
+@pytest.mark.parametrize("task_id", GYMNASIUM_TASKS)
+def test_one_step_from_gymnasiums_own_states_matches_gymnasium(task_id):
+    transitions = gymnasium_check.visited_transitions(task_id, steps=300, seed=1)
+    if task_id in TERMINATING:  # random actions fall over: the states include falls and contact
+        assert transitions.terminated.any()
+    out = gymnasium_check.mjx_one_steps(trained_env(task_id).brax_env, transitions)
+    np.testing.assert_array_equal(out["terminated"], transitions.terminated)
+    reference = {
+        "obs": transitions.next_obs,
+        "reward": transitions.reward,
+        "qpos": transitions.next_qpos,
+        "qvel": transitions.next_qvel,
+    }
+    close = np.ones(len(transitions.reward), bool)
+    for name, expected in reference.items():
+        expected = np.asarray(expected, np.float64).reshape(len(close), -1)
+        got = np.asarray(out[name], np.float64).reshape(len(close), -1)
+        close &= np.all(np.abs(got - expected) <= ATOL + RTOL * np.abs(expected), axis=1)
+    assert 1 - close.mean() <= NOT_CLOSE_ALLOWED.get(task_id, 0.0), f"{(~close).sum()} transitions differ"
+
+
+@pytest.mark.parametrize("task_id", GYMNASIUM_TASKS)
+def test_reset_draws_gymnasiums_initial_state_distribution(task_id):
+    n = 400
+    env = gymnasium.make(task_id)
+    ours = jax.jit(jax.vmap(trained_env(task_id).brax_env.reset))(jax.random.split(jax.random.PRNGKey(0), n))
+    theirs = []
+    for seed in range(n):
+        obs, _ = env.reset(seed=seed)
+        data = env.unwrapped.data
+        theirs.append((obs, np.concatenate([data.qpos, data.qvel])))
+    for got, expected in zip(
+        (np.asarray(ours.obs), np.concatenate([ours.pipeline_state.qpos, ours.pipeline_state.qvel], axis=1)),
+        (np.array([t[0] for t in theirs]), np.array([t[1] for t in theirs])),
+    ):
+        spread = expected.std(axis=0)
+        # means within 5 standard errors (plus float32 rounding), spreads within 20% (400 draws)
+        assert np.all(np.abs(got.mean(axis=0) - expected.mean(axis=0)) <= 5 * spread / np.sqrt(n) + 1e-5)
+        np.testing.assert_allclose(got.std(axis=0), spread, rtol=0.2, atol=1e-5)
+
+
+@pytest.mark.parametrize("task_id", GYMNASIUM_TASKS)
+def test_spaces_and_time_limit_are_gymnasiums(task_id):
+    theirs = gymnasium.make(task_id)
+    ours = Env(task_id)
+    assert ours.observation_size == theirs.observation_space.shape[0]
+    assert ours.action_size == theirs.action_space.shape[0]
+    np.testing.assert_array_equal(ours.action_low, theirs.action_space.low)
+    np.testing.assert_array_equal(ours.action_high, theirs.action_space.high)
+    assert ours.episode_length == theirs.spec.max_episode_steps
+    assert float(ours.brax_env.dt) == pytest.approx(theirs.unwrapped.dt)
+
+
+def test_a_policy_scores_in_gymnasium_what_it_scores_in_mjx():
+    """`evaluate --gymnasium`'s rollout: a deterministic (untrained) PI policy on Hopper-v5 gets
+    the same returns in Gymnasium as in the MJX task (it falls within about 100 steps, before
+    float32 and float64 trajectories part; the reset noise draws differ, hence the margin)."""
+    from pi_jax.evaluation.episodes import episode_returns
+    from pi_jax.evaluation.gymnasium_transfer import policy_returns
+    from pi_jax.evaluation.policy import Policy, branch_weights
+    from pi_jax.models.networks import init_policy, make_policy
+
+    config = config_lib.load("paper").replace(env="Hopper-v5", seeds=1)
+    env = trained_env("Hopper-v5")
+    module = make_policy(config, env.action_size)
+    params = {"policy": init_policy(module, jax.random.PRNGKey(3), env.observation_size)}
+    params["log_std"] = jax.numpy.zeros(env.action_size)
+    from brax.training.acme import running_statistics, specs
+
+    obs_stats = running_statistics.init_state(specs.Array((env.observation_size,), np.float32))
+    tree = {"params": params, "obs_stats": obs_stats}
+    weights = branch_weights("pi", "all")
+    mjx_returns = jax.jit(
+        lambda key: episode_returns(env, module, config, tree, weights, key, episodes=16, deterministic=True)
+    )(jax.random.PRNGKey(0))
+    gym_returns = policy_returns(Policy(config, params, obs_stats), "Hopper-v5", episodes=16, seed=0)
+    assert float(np.mean(mjx_returns)) == pytest.approx(float(np.mean(gym_returns)), rel=0.1)
