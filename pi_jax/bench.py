@@ -13,7 +13,8 @@ Gymnasium task beside brax's):
   4. peak resident memory.
 Every timing is the fastest of three calls of a compiled function after two untimed ones (MJX
 >= 3.3.3 may compile a function a second time when fed its own output), because single calls
-vary from run to run on a shared machine. It prints each figure and writes them as JSON (one object; a list of them for several tasks).
+vary from run to run on a shared machine. It prints each figure and writes them as JSON (one
+object; a list of them for several tasks).
 On a GPU, give a larger batch with `--envs-per-seed N` and `--set rollout_batching=vmap`.
 This is a benchmark, not a test: nothing asserts a speed.
 """
