@@ -25,6 +25,7 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
 SLOWEST_FILES = (
+    "test_gymnasium_steps.py",
     "test_acktr.py",
     "test_sweep_stops.py",
     "test_trainer.py",
@@ -36,6 +37,7 @@ SLOWEST_FILES = (
     "test_load_policy.py",
     "test_cli.py",
     "test_physics_check.py",
+    "test_gymnasium_tasks.py",
 )
 """The test files that take longest (`make test` prints the slowest tests), slowest first."""
 
@@ -46,6 +48,13 @@ def pytest_collection_modifyitems(items):
     finish together instead of one waiting on a long file dealt out last."""
     rank = {name: i for i, name in enumerate(SLOWEST_FILES)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest as collected
+
+
+def trained_env(task_id: str):
+    """The task as the paper preset trains on it (its solver setting included)."""
+    from pi_jax.tasks.envs import Env
+
+    return Env.from_config(config_lib.load("paper").replace(env=task_id))
 
 
 def run_sweep(*args, env=None, timeout=900) -> subprocess.CompletedProcess:
