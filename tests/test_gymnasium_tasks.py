@@ -31,10 +31,11 @@ def test_reset_draws_gymnasiums_initial_state_distribution(task_id):
         (np.asarray(ours.obs), np.concatenate([ours.pipeline_state.qpos, ours.pipeline_state.qvel], axis=1)),
         (np.array([t[0] for t in theirs]), np.array([t[1] for t in theirs])),
     ):
-        spread = expected.std(axis=0)
-        # means within 5 standard errors (plus float32 rounding), spreads within 20% (400 draws)
-        assert np.all(np.abs(got.mean(axis=0) - expected.mean(axis=0)) <= 5 * spread / np.sqrt(n) + 1e-5)
-        np.testing.assert_allclose(got.std(axis=0), spread, rtol=0.2, atol=1e-5)
+        mean, spread = expected.mean(axis=0), expected.std(axis=0)
+        # means within 5 standard errors (plus float32 rounding: Humanoid's constant inertias of
+        # about 5 differ by 1.5e-5), spreads within 20% (400 draws)
+        assert np.all(np.abs(got.mean(axis=0) - mean) <= 5 * spread / np.sqrt(n) + 1e-5 * (1 + np.abs(mean)))
+        assert np.all(np.abs(got.std(axis=0) - spread) <= 0.2 * spread + 1e-5 * (1 + np.abs(mean)))
 
 
 @pytest.mark.parametrize("task_id", GYMNASIUM_TASKS)

@@ -61,7 +61,7 @@ def relabelled(run_dir, out, env, policy, final_rewards):
     shutil.copytree(run_dir, out, ignore=shutil.ignore_patterns("checkpoints", "tensorboard"))
     text = (out / "config.yaml").read_text()
     (out / "config.yaml").write_text(
-        text.replace("env: inverted_pendulum", f"env: {env}").replace("policy: pi", f"policy: {policy}")
+        text.replace("env: brax-inverted_pendulum", f"env: {env}").replace("policy: pi", f"policy: {policy}")
     )
     summary = json.loads((out / "summary.json").read_text())
     for seed, value in zip(("1", "2"), final_rewards):
@@ -73,7 +73,7 @@ def relabelled(run_dir, out, env, policy, final_rewards):
 @pytest.mark.slow
 def test_report_beside_the_paper_marks_where_pi_beats_both(tiny_run, tmp_path):
     finals = {"pi": (3000, 2000), "scn": (2000, 2000), "mlp": (1000, 1500)}
-    runs = [relabelled(tiny_run[0], tmp_path / p, "hopper", p, v) for p, v in finals.items()]
+    runs = [relabelled(tiny_run[0], tmp_path / p, "Hopper-v5", p, v) for p, v in finals.items()]
     result = write_report(runs, tmp_path / "out", paper=True)
     assert result["header"] == [
         "task", "average: pi", "average: pi (paper)", "average: scn", "average: scn (paper)",
@@ -81,7 +81,7 @@ def test_report_beside_the_paper_marks_where_pi_beats_both(tiny_run, tmp_path):
         "final: scn (paper)", "final: mlp", "final: mlp (paper)",
     ]  # fmt: skip
     (row,) = result["rows"]
-    assert row[0] == "hopper" and row[2:7:2] == ["1961", "1854", "1646"] and row[8:13:2] == ["2274", "2272", "1449"]
+    assert row[0] == "Hopper-v5" and row[2:7:2] == ["1961", "1854", "1646"] and row[8:13:2] == ["2274", "2272", "1449"]
     assert row[7:12:2] == ["2500.0 ± 500.0", "2000.0 ± 0.0", "1250.0 ± 250.0"]
     # the average rewards are equal (the same metrics), so PI beats both on the final reward only
     assert result["bold"] == {(0, 7)}

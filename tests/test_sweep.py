@@ -88,6 +88,7 @@ def test_the_shipped_sweeps_are_the_papers_table_and_ablations():
     assert len(table) == 21
     gym = load_sweep("gym").cells  # the paper's main tasks as Gymnasium defines them
     assert [c.name for c in gym[:3]] == ["Hopper-v5-pi", "Hopper-v5-scn", "Hopper-v5-mlp"]
+    assert gym[0].evaluate_args()[1:] == ["--gymnasium"] and table[0].evaluate_args()[1:] == []
     assert {c.config.env for c in gym} == {"Hopper-v5", "Walker2d-v5", "HalfCheetah-v5"} and len(gym) == 9
     paper = config_lib.load("paper")
     for cell in table:
@@ -177,8 +178,8 @@ def test_a_grid_runs_every_cell_to_a_complete_evaluated_run(tiny_grid):
     assert result.returncode == 0, result.stdout + result.stderr
     cells = load_sweep("tiny", out=str(out)).cells
     assert [cell.name for cell in cells] == [
-        "inverted_pendulum-pi-checkpoint_every=1",
-        "inverted_pendulum-mlp-checkpoint_every=2",
+        "brax-inverted_pendulum-pi-checkpoint_every=1",
+        "brax-inverted_pendulum-mlp-checkpoint_every=2",
     ]
     for cell in cells:
         run = cell.run_dir
@@ -204,7 +205,7 @@ def test_the_same_command_again_runs_nothing_and_status_shows_each_cell(tiny_gri
     status = sweep("tiny", "--out", out, "--status")
     lines = status.stdout.splitlines()
     assert lines[0].split() == ["cell", "state", "env", "steps/seed", "final", "reward", "eval"]
-    row = next(line for line in lines if line.startswith("inverted_pendulum-mlp-checkpoint_every=2"))
+    row = next(line for line in lines if line.startswith("brax-inverted_pendulum-mlp-checkpoint_every=2"))
     assert row.split()[1:3] == ["completed", "256/256"] and row.split()[-1] == "yes"
 
 
@@ -222,7 +223,7 @@ def test_a_cell_that_holds_another_config_is_refused_before_anything_runs(tiny_g
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1
     assert (
-        "cell inverted_pendulum-pi-checkpoint_every=1: " in result.stderr
+        "cell brax-inverted_pendulum-pi-checkpoint_every=1: " in result.stderr
         and "holds a run with learning_rate=0.0003, but the sweep asks for learning_rate=0.001" in result.stderr
     )
 
@@ -230,7 +231,7 @@ def test_a_cell_that_holds_another_config_is_refused_before_anything_runs(tiny_g
 @pytest.mark.slow
 def test_a_locked_run_directory_is_refused_by_train(tiny_grid, capsys):
     out, _ = tiny_grid
-    run = out / "inverted_pendulum-pi-checkpoint_every=1"
+    run = out / "brax-inverted_pendulum-pi-checkpoint_every=1"
     with exclusive(run):
         err = error_line(train_command.main, ["--resume", str(run), "--steps", "512", "--no-progress"], capsys)
     assert f"is being trained by another process (pid {os.getpid()})" in err

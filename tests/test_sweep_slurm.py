@@ -141,7 +141,7 @@ def test_a_grid_is_one_job_array_whose_cells_complete(slurm, tmp_path):
         p.read_text() for p in (tmp_path / "out" / ".submitit").glob("*.out")
     )
     for policy in ("pi", "mlp"):
-        assert (tmp_path / "out" / f"inverted_pendulum-{policy}" / "eval.json").is_file()
+        assert (tmp_path / "out" / f"brax-inverted_pendulum-{policy}" / "eval.json").is_file()
 
 
 def test_a_warned_job_saves_is_requeued_and_resumes_where_it_stopped(slurm, tmp_path):
@@ -159,7 +159,7 @@ def test_a_warned_job_saves_is_requeued_and_resumes_where_it_stopped(slurm, tmp_
             }
         )
     )
-    run = out / "inverted_pendulum-mlp"
+    run = out / "brax-inverted_pendulum-mlp"
     submitted = sweep(slurm, path, "--executor", "slurm")
     assert submitted.returncode == 0, submitted.stderr
     job = re.search(r"job array (\d+)", submitted.stdout).group(1)

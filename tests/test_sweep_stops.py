@@ -25,7 +25,7 @@ def never_stopped(tmp_path_factory) -> pathlib.Path:
     path = write_sweep(folder / "whole.yaml", out=str(folder / "whole"), **STOPPED_SPEC)
     result = run_sweep(path)
     assert result.returncode == 0, result.stdout + result.stderr
-    return folder / "whole" / "inverted_pendulum-pi"
+    return folder / "whole" / "brax-inverted_pendulum-pi"
 
 
 def start_sweep_and_freeze_its_run(path: pathlib.Path, run: pathlib.Path, *options) -> tuple[subprocess.Popen, int]:
@@ -59,14 +59,14 @@ def test_a_cell_killed_with_sigkill_continues_from_its_checkpoint(tmp_path, neve
     """SIGKILL leaves no chance to save: the next invocation resumes from the last checkpoint
     and the run ends with the metrics of a run that was never stopped, row for row."""
     killed = write_sweep(tmp_path / "killed.yaml", out=str(tmp_path / "killed"), **STOPPED_SPEC)
-    run = tmp_path / "killed" / "inverted_pendulum-pi"
+    run = tmp_path / "killed" / "brax-inverted_pendulum-pi"
     first, pid = start_sweep_and_freeze_its_run(killed, run, "--stall-min", "0")
     os.kill(pid, signal.SIGKILL)
     output, _ = first.communicate(timeout=120)
     assert first.returncode == 1, output
-    assert "inverted_pendulum-pi: failed" in output
+    assert "brax-inverted_pendulum-pi: failed" in output
     status = run_sweep(killed, "--status").stdout
-    assert "inverted_pendulum-pi  interrupted" in status
+    assert "brax-inverted_pendulum-pi  interrupted" in status
 
     assert run_sweep(killed).returncode == 0
     assert_metrics_of_a_run_never_stopped(run, never_stopped)
@@ -78,7 +78,7 @@ def test_a_stalled_training_process_is_killed_and_the_cell_continues_in_the_same
     watchdog kills it once its metrics have not grown for --stall-min, and the same sweep
     resumes the cell to the metrics of a run that was never stopped."""
     stalled = write_sweep(tmp_path / "stalled.yaml", out=str(tmp_path / "stalled"), **STOPPED_SPEC)
-    run = tmp_path / "stalled" / "inverted_pendulum-pi"
+    run = tmp_path / "stalled" / "brax-inverted_pendulum-pi"
     process, pid = start_sweep_and_freeze_its_run(stalled, run, "--stall-min", "0.5")
     output, _ = process.communicate(timeout=600)
     assert process.returncode == 0, output

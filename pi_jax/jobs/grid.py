@@ -26,7 +26,7 @@ from typing import Any
 import yaml
 
 from pi_jax import config as config_lib
-from pi_jax.config import Config, ConfigError, step_count
+from pi_jax.config import GYMNASIUM_TASKS, Config, ConfigError, step_count
 from pi_jax.errors import first_line
 
 SWEEP_DIR = config_lib.CONFIG_DIR / "sweeps"
@@ -71,7 +71,8 @@ class Cell:
         return ["--resume", str(self.run_dir), "--steps", str(self.config.total_steps), "--no-progress"]
 
     def evaluate_args(self) -> list[str]:
-        return [str(self.run_dir)]
+        """A cell on a Gymnasium task is also evaluated in Gymnasium itself (C MuJoCo)."""
+        return [str(self.run_dir), *(["--gymnasium"] if self.config.env in GYMNASIUM_TASKS else [])]
 
 
 @dataclasses.dataclass(frozen=True)
