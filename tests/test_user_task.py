@@ -2,6 +2,8 @@
 same train.py: the module that registers it is named on the command line (`module:name`)."""
 
 import csv
+import importlib
+import math
 import os
 import subprocess
 import sys
@@ -75,3 +77,16 @@ def test_a_registered_mujoco_task_trains_with_train_py(tmp_path):
         rows = [r for r in csv.DictReader(f) if r["episodes"] != "0"]
     assert rows and {float(r["episode_length"]) for r in rows} == {20.0}  # the task's own time limit
     assert all(-20 * 1.6 <= float(r["episode_return"]) <= 0 for r in rows)  # |x - 0.5| <= 1.5 per step
+
+
+def test_an_actuator_without_a_ctrlrange_is_not_clipped(tmp_path, monkeypatch):
+    """A MuJoCo task's action range is its actuators' ctrlrange; one without a range is left
+    unclipped (MuJoCo's ctrlrange is then 0 0, which would clip every action to 0)."""
+    free = USER_MODULE.replace('gear="5" ctrlrange="-1 1"', 'gear="5"').replace('"Rail-v0"', '"FreeRail-v0"')
+    (tmp_path / "my_free_tasks.py").write_text(free)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    importlib.import_module("my_free_tasks")  # registers FreeRail-v0
+    from pi_jax.tasks.envs import Env
+
+    env = Env("FreeRail-v0")
+    assert list(env.action_low) == [-math.inf] and list(env.action_high) == [math.inf]

@@ -165,9 +165,12 @@ class Env:
         return self._action_range()[1]
 
     def _action_range(self):
+        """A MuJoCo task's actuators without a ctrlrange (`ctrllimited` false) are not clipped."""
         if isinstance(self._env, MujocoTask):
-            ctrlrange = np.asarray(self._env.sys.mj_model.actuator_ctrlrange, np.float32)
-            return ctrlrange[:, 0], ctrlrange[:, 1]
+            model = self._env.sys.mj_model
+            limited = np.asarray(model.actuator_ctrllimited, bool)
+            ctrlrange = np.asarray(model.actuator_ctrlrange, np.float32)
+            return np.where(limited, ctrlrange[:, 0], -np.inf), np.where(limited, ctrlrange[:, 1], np.inf)
         return -1.0, 1.0
 
     def reset(self, key: jax.Array) -> EnvState:
