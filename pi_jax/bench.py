@@ -144,13 +144,13 @@ def main(argv: list[str] | None = None) -> int:
     from pi_jax.errors import UserError, exit_with_error
 
     try:
-        configs = []
+        base, configs = config_lib.load(args.config), []
         for env in args.env:
             values = {"env": env, "policy": args.policy, "seeds": args.seeds}
             if args.envs_per_seed:
                 values["num_envs"] = args.envs_per_seed
             values.update(config_lib.parse_override(text) for text in args.set)
-            configs.append(config_lib.from_dict(values, base=config_lib.load(args.config)))
+            configs.append(config_lib.from_dict(values, base=base))
         if args.updates < 1 or args.physics_steps < 1:
             raise ConfigError("--updates and --physics-steps must be at least 1")
         from pi_jax.models import lstm_path

@@ -154,16 +154,17 @@ class Env:
     def action_size(self) -> int:
         return int(self._env.action_size)
 
-    @functools.cached_property
+    @property
     def action_low(self) -> float | np.ndarray:
         """Lower end of the action range: a MuJoCo task's actuator ctrlrange (Gymnasium's action
         space; Humanoid-v5's is +-0.4), -1 for brax's tasks."""
-        return self._action_range()[0]
+        return self._action_range[0]
+
+    @property
+    def action_high(self) -> float | np.ndarray:
+        return self._action_range[1]
 
     @functools.cached_property
-    def action_high(self) -> float | np.ndarray:
-        return self._action_range()[1]
-
     def _action_range(self):
         """A MuJoCo task's actuators without a ctrlrange (`ctrllimited` false) are not clipped."""
         if isinstance(self._env, MujocoTask):

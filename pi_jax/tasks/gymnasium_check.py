@@ -64,11 +64,12 @@ def mjx_one_steps(task, transitions: Transitions) -> dict[str, np.ndarray]:
     """One MJX env step of `task` (a `MujocoTask`) from each transition's start, vmapped."""
     import jax
     import jax.numpy as jnp
+    from brax.envs.base import State
 
     def one_step(qpos, qvel, warmstart, action):
         data = task.pipeline_init(qpos, qvel).replace(qacc_warmstart=warmstart)
-        start = task.reset(jax.random.PRNGKey(0)).replace(pipeline_state=data, obs=task.observation(data))
-        state = task.step(start, action)
+        zero = jnp.zeros(())
+        state = task.step(State(data, task.observation(data), zero, zero), action)
         physics = state.pipeline_state
         return {
             "obs": state.obs,

@@ -119,17 +119,11 @@ class HalfCheetah(_Planar):
 
     ctrl_cost_weight = 0.1
     reset_noise_scale = 0.1
+    normal_velocity_noise = True
     velocity_clip = None
 
     def __init__(self):
         super().__init__(gymnasium_model("half_cheetah.xml"), frame_skip=5)
-
-    def initial_state(self, key):
-        k1, k2 = jax.random.split(key)
-        s = self.reset_noise_scale
-        qpos = self.init_qpos + jax.random.uniform(k1, self.init_qpos.shape, minval=-s, maxval=s)
-        qvel = self.init_qvel + s * jax.random.normal(k2, self.init_qvel.shape)
-        return qpos, qvel
 
 
 class Swimmer(MujocoTask):
@@ -213,17 +207,11 @@ class Ant(MujocoTask):
     healthy_z_range = (0.2, 1.0)
     contact_force_range = (-1.0, 1.0)
     reset_noise_scale = 0.1
+    normal_velocity_noise = True
     main_body = 1
 
     def __init__(self):
         super().__init__(gymnasium_model("ant.xml"), frame_skip=5)
-
-    def initial_state(self, key):
-        k1, k2 = jax.random.split(key)
-        s = self.reset_noise_scale
-        qpos = self.init_qpos + jax.random.uniform(k1, self.init_qpos.shape, minval=-s, maxval=s)
-        qvel = self.init_qvel + s * jax.random.normal(k2, self.init_qvel.shape)
-        return qpos, qvel
 
     def _contact_forces(self, data):
         return jnp.clip(data.cfrc_ext, *self.contact_force_range)

@@ -49,6 +49,9 @@ class MujocoTask(PipelineEnv):
     `rne_postconstraint`, as Gymnasium's ends with `mj_rnePostConstraint` (MJX leaves `cfrc_ext`
     at zero otherwise)."""
     reset_noise_scale: float = 0.0
+    normal_velocity_noise: bool = False
+    """Whether the reset adds `reset_noise_scale` times standard normal noise to qvel (HalfCheetah,
+    Ant) instead of uniform noise in +-`reset_noise_scale`."""
 
     def __init__(self, mj_model: mujoco.MjModel, frame_skip: int):
         with warnings.catch_warnings():  # brax's notice that it is no longer maintained
@@ -60,11 +63,15 @@ class MujocoTask(PipelineEnv):
 
     # ------------------------------------------------------------ what a task defines
     def initial_state(self, key: jax.Array) -> tuple[jax.Array, jax.Array]:
-        """qpos [nq], qvel [nv] of a new episode: Gymnasium's most common reset, uniform noise on both."""
+        """qpos [nq], qvel [nv] of a new episode: Gymnasium's reset, uniform noise on qpos and
+        uniform (or, with `normal_velocity_noise`, normal) noise on qvel."""
         k1, k2 = jax.random.split(key)
         s = self.reset_noise_scale
         qpos = self.init_qpos + jax.random.uniform(k1, self.init_qpos.shape, minval=-s, maxval=s)
-        qvel = self.init_qvel + jax.random.uniform(k2, self.init_qvel.shape, minval=-s, maxval=s)
+        if self.normal_velocity_noise:
+            qvel = self.init_qvel + s * jax.random.normal(k2, self.init_qvel.shape)
+        else:
+            qvel = self.init_qvel + jax.random.uniform(k2, self.init_qvel.shape, minval=-s, maxval=s)
         return qpos, qvel
 
     def observation(self, data: mjx.Data) -> jax.Array:
