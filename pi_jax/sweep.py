@@ -14,16 +14,15 @@ machine, `--parallel` at a time (default 1: one run already uses every core of a
 submitit as `slurm_KEY`, e.g. `--slurm partition=gpu`); a cell warned of its time limit or
 preempted saves its checkpoint and is requeued, and resumes where it stopped.
 
-A training process whose `metrics.csv` stops growing (XLA's CPU runtime can hang in a chunk,
-every thread idle) is killed after `--stall-min` minutes, or 20 times the median gap between
-its chunks if that is longer, and the cell continues from its last checkpoint, up to
-MAX_STALLS times.
+Each cell's `train.py` watches its own training process (pi_jax.run.supervisor): one whose
+`metrics.csv` stops growing (XLA's CPU runtime can hang in a chunk, every thread idle) is
+killed after `--stall-min` minutes, or 20 times the median gap between its chunks if that is
+longer, and the run continues from its last checkpoint, up to MAX_STALLS times.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import shlex
 import signal
 import sys
@@ -33,10 +32,11 @@ import yaml
 
 from pi_jax.config import ConfigError
 from pi_jax.errors import UserError, exit_with_error
-from pi_jax.jobs.cell_job import MAX_STALLS, STALL_MINUTES, CellJob, commands, shown
+from pi_jax.jobs.cell_job import CellJob, commands, shown
 from pi_jax.jobs.executors import make_executor, run_local
 from pi_jax.jobs.grid import load_sweep, steps_per_seed
 from pi_jax.jobs.status import cell_status, check_config, planned, status_table
+from pi_jax.run.supervisor import MAX_STALLS, STALL_MINUTES, check_limits
 from pi_jax.run.watchdog import STALL_FACTOR
 
 
@@ -89,9 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         steps = steps_per_seed(args.steps) if args.steps is not None else None
         if args.parallel is not None and args.parallel < 1:
             raise ConfigError(f"--parallel must be at least 1, got {args.parallel}")
-        if not (args.stall_min >= 0 and math.isfinite(args.stall_min)):
-            raise ConfigError(f"--stall-min must be a number of minutes, 0 or more, got {args.stall_min}")
-        stall_seconds = args.stall_min * 60 or None
+        check_limits(args.stall_min, MAX_STALLS)
         slurm = dict(_slurm_option(text) for text in args.slurm)
         if slurm and args.executor != "slurm":
             raise ConfigError("--slurm needs --executor slurm")
@@ -107,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.dry_run:
         for cell, step in todo:
             print(f"{cell.name}: {step}")
-            for command in commands(cell, step):
+            for command in commands(cell, step, args.stall_min):
                 print(f"  {shown(command)}")
         print(f"{len(todo)} of {len(sweep.cells)} cells to run")
         return 0
@@ -121,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         exit_with_error(parser, error)
     if args.executor == "slurm":
         with executor.batch():
-            jobs = [executor.submit(CellJob(cell, stall_seconds)) for cell, _ in todo]
+            jobs = [executor.submit(CellJob(cell, args.stall_min)) for cell, _ in todo]
         again = shlex.join(["python", "-m", "pi_jax.sweep", args.sweep, *(["--out", args.out] if args.out else [])])
         print(
             f"pi_jax.sweep: submitted {len(jobs)} cells as SLURM job array {jobs[0].job_id.split('_')[0]} "
@@ -130,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     previous = signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops the sweep as Ctrl-C does
     try:
-        run_local(executor, todo, parallel, stall_seconds)
+        run_local(executor, todo, parallel, args.stall_min)
     except KeyboardInterrupt:
         print(status_table(sweep.cells))
         return 130

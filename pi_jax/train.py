@@ -1,17 +1,34 @@
-"""`python train.py`: the command line over `pi_jax.run.experiment.train`; no training logic."""
+"""`python train.py`: the command line over `pi_jax.run.experiment.train`; no training logic.
+
+By default the training runs in a child process that this one watches (pi_jax.run.supervisor):
+one that stalls is killed and the run continued from its last checkpoint. `train_watched` is
+the same from Python (a notebook).
+"""
 
 from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import os
 import pathlib
 import sys
+
+import yaml
 
 from pi_jax import config as config_lib
 from pi_jax.config import ConfigError, first_conflict, step_count
 from pi_jax.errors import UserError, exit_with_error
 from pi_jax.run.directory import default_run_dir, load_run_config
+from pi_jax.run.supervisor import (
+    MAX_STALLS,
+    STALL_MINUTES,
+    Commands,
+    RunStalled,
+    check_limits,
+    stop_with_watcher,
+    supervise,
+)
 
 DEFAULT_PRESET = "paper"
 ALGORITHM_PRESETS = {"ppo": "paper", "acktr": "acktr"}
@@ -62,6 +79,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="override one config key (repeatable), e.g. --set num_envs=64",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--stall-min",
+        type=float,
+        default=STALL_MINUTES,
+        metavar="MIN",
+        help="a chunk that writes no metrics for MIN minutes (or 20 times the median time between chunks, "
+        f"if longer) has stalled: the training process is killed and the run continued from its last "
+        f"checkpoint (default: {STALL_MINUTES:g}; 0: train in this process, unwatched)",
+    )
+    parser.add_argument(
+        "--max-stalls",
+        type=int,
+        default=MAX_STALLS,
+        metavar="N",
+        help=f"stalls continued before the run fails (default: {MAX_STALLS})",
+    )
     return parser
 
 
@@ -156,14 +189,66 @@ def choose_run(args: argparse.Namespace) -> tuple[config_lib.Config, pathlib.Pat
     return config, run_dir
 
 
+def training_commands(args: argparse.Namespace, run_dir: pathlib.Path) -> Commands:
+    """The unwatched `train.py` commands of this run (`--stall-min 0`), as the watcher runs them:
+    the one asked for (a new run in `run_dir`, or the resume), and the resume that continues it."""
+    given = []
+    for flag in ("env", "policy", "algo", "seeds", "steps", "config"):
+        if getattr(args, flag) is not None:
+            given += [f"--{flag}", str(getattr(args, flag))]
+    for text in args.overrides:
+        given += ["--set", text]
+    if args.no_progress:
+        given.append("--no-progress")
+    train = [sys.executable, "-m", "pi_jax.train", *given, "--stall-min", "0"]
+    again = [*train, "--resume", str(run_dir)]
+    if not args.resume:
+        return Commands(first=[*train, "--run-dir", str(run_dir)], again=again, fresh=True)
+    from_update = [] if args.from_update is None else ["--from-update", str(args.from_update)]
+    return Commands(first=[*again, *from_update], again=again, fresh=False)
+
+
+def train_watched(
+    config: config_lib.Config,
+    run_dir: str | pathlib.Path,
+    *,
+    progress: bool = True,
+    stall_minutes: float = STALL_MINUTES,
+) -> dict:
+    """Trains `config` into the new `run_dir` as `python train.py` does, watched for stalls, and
+    returns its summary.json; for Python callers such as a notebook, whose process must not hang
+    with the run. The output is copied to sys.stdout as it comes (a notebook's cell shows it).
+    RuntimeError if the run fails (its output says why)."""
+    import subprocess
+    import tempfile
+
+    run_dir = pathlib.Path(run_dir)
+    with tempfile.TemporaryDirectory() as folder:
+        saved = pathlib.Path(folder) / "config.yaml"
+        saved.write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
+        command = [sys.executable, "-m", "pi_jax.train", "--config", str(saved), "--run-dir", str(run_dir)]
+        command += ["--stall-min", f"{stall_minutes:g}", *([] if progress else ["--no-progress"])]
+        with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT) as child:
+            while chunk := child.stdout.read1(1 << 12):
+                sys.stdout.write(chunk.decode(errors="replace"))
+                sys.stdout.flush()
+        if child.returncode != 0:
+            raise RuntimeError(f"training {run_dir} failed: train.py exited with {child.returncode}")
+    return json.loads((run_dir / "summary.json").read_text())
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     # Reuse compiled programs across runs of the same config (jax's persistent cache);
     # jax reads this when it is first imported.
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(pathlib.Path.home() / ".cache" / "pi_jax" / "xla"))
+    stop_with_watcher()
     try:
+        check_limits(args.stall_min, args.max_stalls)
         config, run_dir = choose_run(args)
+        if args.stall_min > 0:  # watched: the training runs in a child process (pi_jax.run.supervisor)
+            return supervise(training_commands(args, run_dir), run_dir, args.stall_min * 60, args.max_stalls)
         from pi_jax.models import lstm_path
         from pi_jax.run.experiment import train  # imports jax: only once the input is known good
 
@@ -174,6 +259,9 @@ def main(argv: list[str] | None = None) -> int:
         )
     except UserError as error:  # bad input, or a checkpoint that cannot be read
         exit_with_error(parser, error)
+    except RunStalled as error:
+        print(f"\npi_jax: {error}", file=sys.stderr, flush=True)  # past a progress bar left mid-line
+        return 1
     return 1 if summary["status"] == "diverged" else 0
 
 

@@ -29,6 +29,8 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
         (["--config", "/no/such/file.yaml"], "cannot read config file '/no/such/file.yaml'"),
         (["--algo", "trpo"], "unknown algorithm 'trpo'; valid algorithms: ppo, acktr"),
         (["--algo", "acktr", "--set", "kfac_kl_clip=0"], "kfac_kl_clip must be positive"),
+        (["--stall-min", "-1"], "--stall-min must be a number of minutes, 0 or more, got -1.0"),
+        (["--max-stalls", "-2"], "--max-stalls must be 0 or more, got -2"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, message, capsys):
@@ -48,6 +50,24 @@ def test_steps_are_read_as_people_write_them(text, steps):
 def test_steps_that_are_not_a_whole_number_are_refused(text, capsys):
     err = error_line(main, ["--steps", text], capsys)
     assert f"--steps expects a whole number of env steps (2000000, 2_000_000 or 2e6), got '{text}'" in err
+
+
+def test_the_watcher_runs_the_same_run_unwatched_and_continues_it_with_the_same_flags(tmp_path):
+    """train.py's training process gets the run as asked, with the run directory chosen once,
+    and is continued after a stall by a --resume with the same flags (no --from-update)."""
+    from pi_jax.train import build_parser, choose_run, training_commands
+
+    args = build_parser().parse_args(["--policy", "mlp", "--set", "num_envs=64", "--no-progress"])
+    _, run_dir = choose_run(args)
+    new = training_commands(args, run_dir)
+    train = [sys.executable, "-m", "pi_jax.train", "--policy", "mlp", "--set", "num_envs=64", "--no-progress"]
+    assert new.fresh and new.first == [*train, "--stall-min", "0", "--run-dir", str(run_dir)]
+    assert new.again == [*train, "--stall-min", "0", "--resume", str(run_dir)]
+
+    args = build_parser().parse_args(["--resume", "runs/x", "--from-update", "4", "--steps", "3e6"])
+    resumed = training_commands(args, pathlib.Path("runs/x"))
+    again = [sys.executable, "-m", "pi_jax.train", "--steps", "3e6", "--stall-min", "0", "--resume", "runs/x"]
+    assert not resumed.fresh and resumed.first == [*again, "--from-update", "4"] and resumed.again == again
 
 
 def test_existing_run_dir_is_refused(tmp_path, capsys):

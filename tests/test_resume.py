@@ -105,10 +105,11 @@ def test_damaged_checkpoint_is_refused_naming_the_newest_readable_one(copy_of_ru
     assert snapshot(copy_of_run) == before
 
 
-def test_resume_from_an_older_checkpoint_past_a_damaged_one(copy_of_run, tiny_run, capsys):
+def test_resume_from_an_older_checkpoint_past_a_damaged_one(copy_of_run, tiny_run, capfd):
+    """Through train.py's watcher: its training process (a child, hence capfd) gets --from-update."""
     damage_checkpoint(copy_of_run, 4, "truncate")
     assert train_main(["--resume", str(copy_of_run), "--from-update", "2", "--no-progress"]) == 0
-    assert "moved the checkpoints of updates 4" in capsys.readouterr().out
+    assert "moved the checkpoints of updates 4" in capfd.readouterr().out
     # The same run as in one go: metrics cut back to update 2, then trained again.
     one_go_dir, _, one_go_summary = tiny_run
     assert without_wall_seconds(copy_of_run / "metrics.csv") == without_wall_seconds(one_go_dir / "metrics.csv")

@@ -1,9 +1,12 @@
-"""python -m pi_jax.sweep when a cell's training process dies or stalls: the same sweep (or the
-same command again) continues the cell from its checkpoint to the metrics of a run that was never
-stopped. Real runs of the tiny preset through submitit's local executor."""
+"""`python train.py` and `python -m pi_jax.sweep` when a training process dies or stalls: train.py
+continues a stalled run by itself, the same sweep (or the same command again) continues a cell,
+each from its checkpoint to the metrics of a run that was never stopped. Real runs of the tiny
+preset, the sweep's through submitit's local executor."""
 
+import json
 import os
 import pathlib
+import re
 import signal
 import subprocess
 import sys
@@ -28,11 +31,21 @@ def never_stopped(tmp_path_factory) -> pathlib.Path:
     return folder / "whole" / "brax-inverted_pendulum-pi"
 
 
+TRAIN_STOPPED_SPEC = ["train.py", "--config", "tiny", "--steps", str(64 * 48), "--set", "checkpoint_every=2"]
+"""STOPPED_SPEC's cell as one train.py command."""
+
+
 def start_sweep_and_freeze_its_run(path: pathlib.Path, run: pathlib.Path, *options) -> tuple[subprocess.Popen, int]:
     """Starts `python -m pi_jax.sweep PATH`, waits for the run's first checkpoint and freezes
     (SIGSTOP) the process training it, wherever it is; (the sweep, the frozen pid)."""
+    return start_and_freeze(["-m", "pi_jax.sweep", str(path), *options], run)
+
+
+def start_and_freeze(arguments: list[str], run: pathlib.Path) -> tuple[subprocess.Popen, int]:
+    """Starts `python ARGUMENTS`, waits for `run`'s first checkpoint and freezes (SIGSTOP) the
+    process training it, wherever it is; (the process started, the frozen pid)."""
     process = subprocess.Popen(
-        [sys.executable, "-m", "pi_jax.sweep", str(path), *options],
+        [sys.executable, *arguments],
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -83,6 +96,44 @@ def test_a_stalled_training_process_is_killed_and_the_cell_continues_in_the_same
     output, _ = process.communicate(timeout=600)
     assert process.returncode == 0, output
     log = "".join(p.read_text() for p in (tmp_path / "stalled" / ".submitit").glob("*_log.out"))
-    assert f"killed the training process (pid {pid}); continuing from its last checkpoint (stall 1 of at most 3)" in log
+    assert f"killed the training process (pid {pid}); continuing from its checkpoint of update" in log
     assert "; stalled once, killed and continued from its last checkpoint; log: " in output
     assert_metrics_of_a_run_never_stopped(run, never_stopped)
+
+
+@pytest.mark.slow
+def test_a_stalled_train_py_run_is_continued_by_itself(tmp_path, never_stopped):
+    """A user's `python train.py`: its training process frozen mid-run is killed once its
+    metrics have not grown for --stall-min, and the run continues from its checkpoint to the
+    metrics of a run that was never stopped."""
+    run = tmp_path / "run"
+    process, pid = start_and_freeze([*TRAIN_STOPPED_SPEC, "--run-dir", str(run), "--stall-min", "0.5"], run)
+    assert pid != process.pid  # train.py watches its training in a child process
+    output, _ = process.communicate(timeout=600)
+    assert process.returncode == 0, output
+    assert re.search(
+        f"pi_jax: {re.escape(str(run))} stalled: no new metrics for 3\\d s \\(limit 30 s\\); "
+        f"killed the training process \\(pid {pid}\\); "
+        f"continuing from its checkpoint of update \\d+ \\(stall 1 of at most 3\\)",
+        output,
+    ), output
+    assert json.loads((run / "summary.json").read_text())["stalls"] == 1
+    assert_metrics_of_a_run_never_stopped(run, never_stopped)
+
+
+@pytest.mark.slow
+def test_a_run_that_stalls_more_than_max_stalls_fails_naming_its_last_checkpoint(tmp_path):
+    run = tmp_path / "run"
+    process, pid = start_and_freeze(
+        [*TRAIN_STOPPED_SPEC, "--run-dir", str(run), "--stall-min", "0.5", "--max-stalls", "0"], run
+    )
+    output, _ = process.communicate(timeout=600)
+    assert process.returncode == 1, output
+    last = saved_updates(run)[-1]
+    line = output.strip().splitlines()[-1]
+    assert line.startswith(f"pi_jax: {run} stalled once, more than --max-stalls 0 (the last time: no new metrics")
+    assert line.endswith(
+        f"killed the training process (pid {pid})); its last checkpoint is update {last}: "
+        f"continue it with python train.py --resume {run}"
+    )
+    assert holder(run) is None  # the frozen process is gone, and the run is free to resume

@@ -36,7 +36,7 @@ def make_executor(kind: str, folder: pathlib.Path, parallel: int, timeout_min: i
 
 
 def run_local(
-    executor, todo: Sequence[tuple[Cell, str]], parallel: int, stall_seconds: float | None, poll_seconds: float = 2.0
+    executor, todo: Sequence[tuple[Cell, str]], parallel: int, stall_minutes: float, poll_seconds: float = 2.0
 ) -> None:
     """Runs the cells `parallel` at a time, reporting each as it starts and ends."""
     waiting = list(todo)
@@ -46,7 +46,7 @@ def run_local(
         while waiting or running:
             while waiting and len(running) < parallel:
                 cell, step = waiting.pop(0)
-                job = executor.submit(CellJob(cell, stall_seconds))
+                job = executor.submit(CellJob(cell, stall_minutes))
                 running.append((cell, job))
                 print(
                     f"pi_jax.sweep: [{finished + len(running)}/{len(todo)}] {cell.name}: {step} "

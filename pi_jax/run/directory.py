@@ -214,11 +214,13 @@ def _jsonable(value: Any) -> Any:
 
 
 def keep_metrics_until(path: pathlib.Path, last_update: int) -> None:
-    """Rewrites metrics.csv (atomically) without the rows of updates after `last_update`."""
+    """Rewrites metrics.csv (atomically) without the rows of updates after `last_update`, and
+    without a last row cut short (a process killed while it wrote)."""
     lines = path.read_text().splitlines(keepends=True) if path.exists() else []
     if not lines or lines[0] != CSV_HEADER:
         lines = [CSV_HEADER] + lines[1:]
-    kept = [line for line in lines[1:] if line.strip() and int(line.split(",", 1)[0]) <= last_update]
+    whole = [line for line in lines[1:] if line.strip() and line.endswith("\n")]
+    kept = [line for line in whole if int(line.split(",", 1)[0]) <= last_update]
     write_atomic(path, "".join([lines[0], *kept]))
 
 

@@ -2,8 +2,9 @@
 
 XLA's CPU runtime can hang inside a chunk (the process alive, every thread idle, the main
 thread waiting on a buffer forever). Nothing in the process can notice; its parent can, by
-watching RUN_DIR/metrics.csv, which grows after every chunk. `pi_jax.sweep` kills such a
-process and continues its cell from the last checkpoint.
+watching RUN_DIR/metrics.csv, which grows after every chunk. `train.py` watches its training
+process so (pi_jax.run.supervisor), kills it when it stalls and continues the run from its last
+checkpoint.
 """
 
 from __future__ import annotations
