@@ -114,7 +114,7 @@ def test_a_resumed_run_keeps_the_metrics_up_to_its_checkpoint(tmp_path):
             )
             rows.append(",".join(str(values[name]) for name in columns))
     path = tmp_path / "metrics.csv"
-    path.write_text(CSV_HEADER + "\n".join(rows) + "\n4,256,1,4")  # a torn last row
+    path.write_text(CSV_HEADER + "\n".join(rows) + "\n1")  # a torn last row: the "1" of update 12's, say
     keep_metrics_until(path, 2)
     lines = path.read_text().splitlines()
     assert lines[0] == CSV_HEADER.strip() and [line.split(",")[:3] for line in lines[1:]] == [
