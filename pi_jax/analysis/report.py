@@ -13,6 +13,7 @@ from typing import Any
 from pi_jax.analysis.aggregate_report import write_aggregates
 from pi_jax.analysis.curves import colours, plot_learning_curves
 from pi_jax.analysis.evaluation_report import write_evaluation
+from pi_jax.analysis.peers import peers_table
 from pi_jax.analysis.random_scores import RANDOM_SCORES
 from pi_jax.analysis.runs import in_table_order, load_run, policy_order, version_notes, with_variant_labels
 from pi_jax.analysis.tables import markdown_table, paper_table, table_rows
@@ -30,7 +31,8 @@ def write_report(
     pi_jax.analysis.aggregate_report) aggregate.md and aggregate.png, and evaluation.md (where a run has
     an eval.json) to `out_dir`; returns paths, table,
     aggregates and notes (`claims`: PI against SCN and MLP, task by task, beside the paper's
-    with `paper`). `smooth`: the curves' smoothing window in env steps (None: `default_window`;
+    with `paper`; `peers`: with `paper`, the Gymnasium tasks at 1M steps beside published PPO).
+    `smooth`: the curves' smoothing window in env steps (None: `default_window`;
     0: raw); `band`: one of BANDS; `random_scores`: the CSV of untrained-policy returns."""
     runs = in_table_order(with_variant_labels([load_run(d) for d in run_dirs]))
     notes = [n for r in runs for n in r.notes] + version_notes(runs)
@@ -44,9 +46,11 @@ def write_report(
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     table = table_rows(runs, paper)
+    peers = peers_table(runs) if paper else None
     (out_dir / "table1.md").write_text(
         markdown_table(table)
         + "".join(f"\n{claim}\n" for claim in table.notes)
+        + (f"\n**At 1M env steps, beside published PPO:**\n\n{peers}" if peers else "")
         + "".join(f"\nNote: {n}\n" for n in notes)
     )
     with open(out_dir / "table1.csv", "w", newline="") as f:
@@ -69,5 +73,6 @@ def write_report(
         "bold": table.bold,
         "table": table,
         "claims": table.notes,
+        "peers": peers,
         "notes": notes,
     }
