@@ -19,7 +19,7 @@ import yaml
 from pi_jax import config as config_lib
 from pi_jax.config import ConfigError, first_conflict, step_count
 from pi_jax.errors import UserError, exit_with_error
-from pi_jax.run.directory import default_run_dir, load_run_config
+from pi_jax.run.directory import default_run_dir, load_run_config, refuse_if_trained_elsewhere
 from pi_jax.run.supervisor import (
     MAX_STALLS,
     STALL_MINUTES,
@@ -178,6 +178,7 @@ def choose_run(args: argparse.Namespace) -> tuple[config_lib.Config, pathlib.Pat
             raise ConfigError("--resume continues RUN_DIR in place; do not give --run-dir as well")
         run_dir = pathlib.Path(args.resume)
         config = resume_config(args, run_dir)
+        refuse_if_trained_elsewhere(run_dir)  # here, not only in the training process: one line, status 2
         check_resumable(run_dir, config, args.from_update)
         return config, run_dir
     config = config_from_args(args)

@@ -12,6 +12,7 @@ import pytest
 import yaml
 from conftest import error_line
 
+from pi_jax.run.directory import DIAGNOSTIC_COLUMNS
 from pi_jax.train import main
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -117,6 +118,11 @@ def test_tiny_run_writes_config_metrics_summary_and_tensorboard(tiny_config, tmp
     assert int(rows[-1]["env_steps"]) == c.env_steps_per_seed
     for column in ("episode_return", "episode_length", "loss", "policy_loss", "value_loss", "entropy"):
         assert all(math.isfinite(float(r[column])) for r in rows if r["episodes"] != "0"), column
+    # What each update did, branch by branch: PI has all three branches, so nothing is empty.
+    for column in DIAGNOSTIC_COLUMNS:
+        assert all(math.isfinite(float(r[column])) and float(r[column]) >= 0 for r in rows), column
+    assert all(float(r["kl_past_target"]) <= 1 for r in rows)
+    assert all(float(r[f"update_norm_{group}"]) > 0 for r in rows for group in ("linear", "nonlinear", "lstm"))
 
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["status"] == "completed"

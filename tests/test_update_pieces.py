@@ -128,3 +128,19 @@ def test_a_resumed_run_keeps_the_metrics_up_to_its_checkpoint(tmp_path):
     curves = LearningCurves.from_metrics_file(tmp_path, num_seeds=2, last_update=2)
     np.testing.assert_array_equal(curves.average(), [16.0, 17.0])
     np.testing.assert_array_equal(curves.latest, [21.0, 22.0])
+
+
+def test_a_run_written_before_a_column_existed_resumes_with_that_column_empty(tmp_path):
+    """A run directory from before the diagnostics columns: its rows keep their values under
+    today's header, the new columns empty (NaN when read)."""
+    from pi_jax.run.directory import CSV_COLUMNS, DIAGNOSTIC_COLUMNS, read_metrics
+
+    old = [name for name in CSV_COLUMNS if name not in DIAGNOSTIC_COLUMNS]
+    row = {name: str(i) for i, name in enumerate(old)} | {"update": "1", "seed": "1"}
+    path = tmp_path / "metrics.csv"
+    path.write_text(",".join(old) + "\n" + ",".join(row[name] for name in old) + "\n")
+    keep_metrics_until(path, 1)
+    assert path.read_text().splitlines()[0] == CSV_HEADER.strip()
+    (back,) = read_metrics(tmp_path)
+    assert all(back[name] == float(row[name]) for name in old)
+    assert all(math.isnan(back[name]) for name in DIAGNOSTIC_COLUMNS)

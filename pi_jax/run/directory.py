@@ -25,6 +25,18 @@ import yaml
 from pi_jax import config as config_lib
 from pi_jax.config import Config, ConfigError
 
+DIAGNOSTIC_COLUMNS = (
+    *(
+        f"{what}_{group}"
+        for what in ("grad_norm", "update_norm")
+        for group in ("linear", "nonlinear", "lstm", "value", "log_std")
+    ),
+    *(f"action_change_{branch}" for branch in ("linear", "nonlinear", "lstm")),
+    "final_kl",
+    "kl_past_target",
+)
+"""What each update did, branch by branch (pi_jax.learners.onpolicy.diagnostics.COLUMNS, named here
+too so that reading a run directory needs no jax)."""
 METRIC_COLUMNS = (
     "episode_return",
     "episode_length",
@@ -37,7 +49,9 @@ METRIC_COLUMNS = (
     "approx_kl",
     "clip_fraction",
     "log_std",
+    *DIAGNOSTIC_COLUMNS,
 )
+"""Per (update, seed); the diagnostics of what the update did: pi_jax.learners.onpolicy.diagnostics."""
 CSV_COLUMNS = ("update", "env_steps", "seed", *METRIC_COLUMNS, "wall_seconds")
 CSV_HEADER = ",".join(CSV_COLUMNS) + "\n"
 
@@ -95,11 +109,7 @@ def exclusive(run_dir: pathlib.Path):
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             lock.seek(0)
-            pid = lock.read().strip() or "unknown"
-            raise ConfigError(
-                f"run directory {str(run_dir)!r} is being trained by another process "
-                f"(pid {pid}); wait for it or stop it first"
-            ) from None
+            raise _busy(run_dir, lock.read().strip() or "unknown") from None
         lock.truncate(0)
         lock.write(f"{os.getpid()}\n")
         lock.flush()
@@ -107,6 +117,19 @@ def exclusive(run_dir: pathlib.Path):
             yield
         finally:
             fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def _busy(run_dir, pid) -> ConfigError:
+    return ConfigError(
+        f"run directory {str(run_dir)!r} is being trained by another process (pid {pid}); wait for it or stop it first"
+    )
+
+
+def refuse_if_trained_elsewhere(run_dir: str | pathlib.Path) -> None:
+    """ConfigError if another process holds RUN_DIR/.lock now (`exclusive` would refuse)."""
+    pid = holder(run_dir)
+    if pid is not None:
+        raise _busy(run_dir, pid if pid > 0 else "unknown")
 
 
 def holder(run_dir: str | pathlib.Path) -> int | None:
@@ -214,14 +237,18 @@ def _jsonable(value: Any) -> Any:
 
 
 def keep_metrics_until(path: pathlib.Path, last_update: int) -> None:
-    """Rewrites metrics.csv (atomically) without the rows of updates after `last_update`, and
-    without a last row cut short (a process killed while it wrote)."""
+    """Rewrites metrics.csv (atomically) without the rows of updates after `last_update`,
+    without a last row cut short (a process killed while it wrote), and in CSV_COLUMNS: the
+    rows of a run written before a column existed get that column empty."""
     lines = path.read_text().splitlines(keepends=True) if path.exists() else []
-    if not lines or lines[0] != CSV_HEADER:
-        lines = [CSV_HEADER] + lines[1:]
-    whole = [line for line in lines[1:] if line.strip() and line.endswith("\n")]
+    has_header = bool(lines) and lines[0].startswith(CSV_COLUMNS[0] + ",")
+    columns = lines[0].strip().split(",") if has_header else list(CSV_COLUMNS)
+    whole = [line for line in lines[int(has_header) :] if line.strip() and line.endswith("\n")]
     kept = [line for line in whole if int(line.split(",", 1)[0]) <= last_update]
-    write_atomic(path, "".join([lines[0], *kept]))
+    if columns != list(CSV_COLUMNS):
+        rows = [dict(zip(columns, line.rstrip("\n").split(","))) for line in kept]
+        kept = [",".join(row.get(name, "") for name in CSV_COLUMNS) + "\n" for row in rows]
+    write_atomic(path, CSV_HEADER + "".join(kept))
 
 
 def read_metrics(run_dir: str | pathlib.Path) -> list[dict[str, Any]]:

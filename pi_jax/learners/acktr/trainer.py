@@ -24,6 +24,7 @@ import optax
 
 from pi_jax.config import Config
 from pi_jax.learners.acktr import curvature, kfac
+from pi_jax.learners.onpolicy.diagnostics import group_norms, update_diagnostics
 from pi_jax.learners.onpolicy.gaussian import gaussian
 from pi_jax.learners.onpolicy.rollout import SequenceBatch
 from pi_jax.learners.onpolicy.trainer import OnPolicyTrainer, TrainState, over_seeds
@@ -99,6 +100,9 @@ class ACKTRTrainer(OnPolicyTrainer):
             "approx_kl": policy_kl(params, data, self.policy.apply),
             "clip_fraction": 1.0 - opt_state.trust_scale,
             "log_std": params["log_std"].mean(),
+            **group_norms(grads, "grad_norm"),
+            **update_diagnostics(state.params, params, data, self.policy.apply),
+            "kl_past_target": jnp.float32(0.0),  # its one step starts from the rollout's policy: KL 0
         }
         new_state = state.replace(params=params, opt_state=opt_state, update_count=state.update_count + 1)
         return new_state, metrics

@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import optax
 
 from pi_jax.config import Config
+from pi_jax.learners.onpolicy.diagnostics import KL_TARGET, group_norms, update_diagnostics
 from pi_jax.learners.onpolicy.rollout import SequenceBatch
 from pi_jax.learners.onpolicy.trainer import OnPolicyTrainer, TrainState
 from pi_jax.learners.ppo.losses import ppo_loss
@@ -40,7 +41,7 @@ class PPOTrainer(OnPolicyTrainer):
         (loss, diagnostics), grads = grad_fn(params, batch, self.policy.apply, self.value.apply, self.config)
         updates, opt_state = self.optimizer.update(grads, opt_state, params)
         params = optax.apply_updates(params, updates)
-        return (params, opt_state), {"loss": loss, **diagnostics}
+        return (params, opt_state), {"loss": loss, **diagnostics, **group_norms(grads, "grad_norm")}
 
     def _epoch(self, carry, key, data: SequenceBatch):
         """One pass over the rollout in minibatches of whole environment sequences."""
@@ -58,11 +59,18 @@ class PPOTrainer(OnPolicyTrainer):
     def learn(
         self, state: TrainState, data: SequenceBatch, epoch_key: jax.Array
     ) -> tuple[TrainState, dict[str, jax.Array]]:
-        """The PPO epochs on one rollout `data` [T, N, ...] (from `collect`); mean losses."""
-        (params, opt_state), losses = jax.lax.scan(
+        """The PPO epochs on one rollout `data` [T, N, ...] (from `collect`); the losses and
+        gradient norms averaged over the minibatch steps, and what the update did
+        (pi_jax.learners.onpolicy.diagnostics)."""
+        (params, opt_state), steps = jax.lax.scan(
             lambda carry, k: self._epoch(carry, k, data),
             (state.params, state.opt_state),
             jax.random.split(epoch_key, self.config.num_epochs),
         )
         new_state = state.replace(params=params, opt_state=opt_state, update_count=state.update_count + 1)
-        return new_state, {**jax.tree.map(jnp.mean, losses), "log_std": params["log_std"].mean()}
+        return new_state, {
+            **jax.tree.map(jnp.mean, steps),
+            "kl_past_target": jnp.mean(steps["approx_kl"] > KL_TARGET),
+            **update_diagnostics(state.params, params, data, self.policy.apply),
+            "log_std": params["log_std"].mean(),
+        }

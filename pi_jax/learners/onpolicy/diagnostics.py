@@ -1,0 +1,93 @@
+"""What one update did to a summed policy, branch by branch: the diagnostics columns of metrics.csv.
+
+The parameters fall into GROUPS: the policy's branches (`linear`; `nonlinear`, which is also
+MLP's one branch and SCN's nonlinear one; `lstm`, the recurrent branch with its head), the
+`value` network and `log_std`. Per update, for each seed:
+
+    grad_norm_<group>       ||g|| of the group's part of the loss gradient (before clipping),
+                            mean over the update's gradient steps
+    update_norm_<group>     ||theta_after - theta_before|| over the whole update
+    action_change_<branch>  RMS over the rollout of the branch's output (its share of the action
+                            mean) after the update minus before, for linear, nonlinear and lstm
+    final_kl                KL(old || new) over the whole rollout once the update is done, by the
+                            same (r - 1) - log r estimator as `approx_kl` (which PPO averages
+                            over its minibatch steps, each measured before the step)
+    kl_past_target          the fraction of gradient steps taken when the minibatch's KL already
+                            exceeded KL_TARGET (a common PPO target, e.g. Stable-Baselines3's)
+
+A group that the policy lacks is NaN (an empty cell in metrics.csv).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from pi_jax.learners.onpolicy.gaussian import gaussian
+from pi_jax.learners.onpolicy.rollout import SequenceBatch
+
+GROUPS = ("linear", "nonlinear", "lstm", "value", "log_std")
+BRANCH_GROUPS = {
+    "linear": "linear",
+    "nonlinear": "nonlinear",
+    "mlp": "nonlinear",
+    "scn_nonlinear": "nonlinear",
+    "lstm": "lstm",
+}
+"""The group of each policy branch (pi_jax.models.networks.BranchPolicy's names)."""
+ACTION_GROUPS = ("linear", "nonlinear", "lstm")
+KL_TARGET = 0.02
+BRANCH_PREFIX = "branch_modules_"
+"""How flax names a BranchPolicy's branch in its parameters."""
+
+COLUMNS = (
+    *(f"grad_norm_{group}" for group in GROUPS),
+    *(f"update_norm_{group}" for group in GROUPS),
+    *(f"action_change_{group}" for group in ACTION_GROUPS),
+    "final_kl",
+    "kl_past_target",
+)
+
+
+def _norm(trees: list) -> jax.Array:
+    leaves = jax.tree.leaves(trees)
+    if not leaves:
+        return jnp.float32(jnp.nan)
+    return jnp.sqrt(sum(jnp.sum(jnp.square(leaf)) for leaf in leaves))
+
+
+def group_norms(tree: dict, name: str) -> dict[str, jax.Array]:
+    """{`name`_<group>: L2 norm} of a tree shaped like the params ({"policy", "log_std", "value"}):
+    gradients, or parameter changes."""
+    parts: dict[str, list] = {group: [] for group in GROUPS}
+    for module, subtree in tree["policy"]["params"].items():
+        parts[BRANCH_GROUPS[module.removeprefix(BRANCH_PREFIX)]].append(subtree)
+    parts["value"].append(tree["value"])
+    parts["log_std"].append(tree["log_std"])
+    return {f"{name}_{group}": _norm(trees) for group, trees in parts.items()}
+
+
+def branch_outputs(params: dict, data: SequenceBatch, policy_apply) -> dict[str, jax.Array]:
+    """{group: [T, N, action_size]} each branch's output over the rollout `data`."""
+    _, outputs = policy_apply(params["policy"], data.carry, data.obs, data.starts, method="branches")
+    return {BRANCH_GROUPS[name]: out for name, out in outputs.items()}
+
+
+def update_diagnostics(before: dict, after: dict, data: SequenceBatch, policy_apply) -> dict[str, jax.Array]:
+    """update_norm_*, action_change_* and final_kl of the update from params `before` to `after`
+    on the rollout `data` [T, N, ...] it learned from (two passes of the policy over it)."""
+    outputs_before = branch_outputs(before, data, policy_apply)
+    outputs_after = branch_outputs(after, data, policy_apply)
+    change = jax.tree.map(jnp.subtract, after, before)
+    action_change = {
+        f"action_change_{group}": (
+            jnp.sqrt(jnp.mean(jnp.square(outputs_after[group] - outputs_before[group])))
+            if group in outputs_after
+            else jnp.float32(jnp.nan)
+        )
+        for group in ACTION_GROUPS
+    }
+    mean = sum(outputs_after.values())
+    log_ratio = gaussian(mean, after["log_std"]).log_prob(data.actions).sum(-1) - data.log_probs
+    final_kl = ((jnp.exp(log_ratio) - 1.0) - log_ratio).mean()
+    return {**group_norms(change, "update_norm"), **action_change, "final_kl": final_kl}
