@@ -6,7 +6,8 @@ For each task, S untrained `mlp` policies of the `paper` preset (seed s initiali
 seed s would be, observation statistics at identity) act for N full episodes each, sampling
 their actions from the Gaussian (mean near 0, std exp(init_log_std) = 1, clipped to [-1, 1]):
 a random policy, measured through the same evaluator as `python -m pi_jax.evaluate`. The mean
-return over all S x N episodes is written to pi_jax/data/random_scores.csv (or --out), which
+return over all S x N episodes is written to pi_jax/data/random_scores.csv (or --out; the rows
+of other tasks are kept), which
 `python -m pi_jax.report` reads to normalise each task's scores (pi_jax.analysis.aggregate_report.normalise).
 """
 
@@ -16,8 +17,8 @@ import argparse
 import pathlib
 import sys
 
-from pi_jax.analysis.random_scores import RANDOM_SCORES, write_random_scores
-from pi_jax.config import PAPER_TASKS, TASKS
+from pi_jax.analysis.random_scores import RANDOM_SCORES, with_new_scores, write_random_scores
+from pi_jax.config import GYMNASIUM_TASKS, TASKS, canonical_task
 from pi_jax.errors import UserError, exit_with_error
 
 
@@ -52,11 +53,14 @@ def untrained_returns(task: str, episodes: int, seeds: int, policy: str = "mlp")
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m pi_jax.random_scores", description=__doc__.splitlines()[0])
-    parser.add_argument("--env", nargs="+", default=list(PAPER_TASKS), help="tasks (default: the paper's seven)")
+    parser.add_argument(
+        "--env", nargs="+", default=list(GYMNASIUM_TASKS), help="tasks (default: the paper's seven, Gymnasium's v5)"
+    )
     parser.add_argument("--episodes", type=int, default=10, help="episodes per seed (default 10)")
     parser.add_argument("--seeds", type=int, default=5, help="untrained policies per task (default 5)")
     parser.add_argument("--out", default=str(RANDOM_SCORES), help=f"the CSV to write (default: {RANDOM_SCORES})")
     args = parser.parse_args(argv)
+    args.env = [canonical_task(task) for task in args.env]
     unknown = [task for task in args.env if task not in TASKS]
     if unknown:
         exit_with_error(parser, f"unknown task {unknown[0]!r}; tasks: {', '.join(TASKS)}")
@@ -78,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{task}: {returns.mean():.2f} +- {returns.std():.2f} over {returns.size} episodes", flush=True)
     except UserError as error:
         exit_with_error(parser, error)
-    write_random_scores(pathlib.Path(args.out), rows)
+    write_random_scores(pathlib.Path(args.out), with_new_scores(pathlib.Path(args.out), rows))
     print(f"written to {args.out}")
     return 0
 

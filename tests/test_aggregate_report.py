@@ -7,11 +7,11 @@ import pathlib
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, error_line
 
 from pi_jax.analysis.aggregate_report import normalise, paper_best, score_matrices, write_aggregates
 from pi_jax.analysis.curves import POLICY_COLOURS
-from pi_jax.analysis.random_scores import read_random_scores, write_random_scores
+from pi_jax.analysis.random_scores import read_random_scores, with_new_scores, write_random_scores
 from pi_jax.analysis.report import write_report
 from pi_jax.analysis.runs import RunCurves
 from pi_jax.analysis.tables import paper_table
@@ -79,6 +79,27 @@ def test_random_scores_round_trip_and_a_bad_file_is_a_config_error(tmp_path):
         read_random_scores(tmp_path / "missing.csv")
     tasks = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid", "reacher")
     assert set(read_random_scores()) >= {f"brax-{t}" for t in tasks}
+
+
+def test_measuring_some_tasks_keeps_the_scores_of_the_others(tmp_path):
+    path = tmp_path / "r.csv"
+    write_random_scores(
+        path, [{"task": t, "random": 1.0, "std": 0.5, "seeds": 5, "episodes": 10} for t in ("brax-hopper", "x")]
+    )
+    rows = with_new_scores(path, [{"task": "Hopper-v5", "random": 3.0, "std": 1.0, "seeds": 2, "episodes": 4}])
+    write_random_scores(path, rows)
+    assert read_random_scores(path) == {"Hopper-v5": 3.0, "brax-hopper": 1.0, "x": 1.0}  # Gymnasium's first
+    assert path.read_text().splitlines()[-3:] == [
+        "Hopper-v5,3.00,1.00,2,4",
+        "brax-hopper,1.00,0.50,5,10",
+        "x,1.00,0.50,5,10",
+    ]
+
+
+def test_random_scores_takes_the_names_people_write(capsys):
+    from pi_jax.random_scores import main
+
+    assert "unknown task 'pong'" in error_line(main, ["--env", "hopper", "pong"], capsys)
 
 
 def test_report_of_the_committed_hopper_runs_writes_the_aggregates(tmp_path):
