@@ -87,6 +87,8 @@ def main(argv: list[str] | None = None) -> int:
         written += [pathlib.Path(args.out) / name for name in ("aggregate.md", "aggregate.png")]
     if result["evaluation"]:
         written.append(result["evaluation"])
+    if result["updates"]:
+        written.append(result["updates"])
     print("written: " + ", ".join(map(str, written)))
     for document, blocks in refreshed.items():
         print(f"refreshed in {document}: " + ", ".join(blocks))

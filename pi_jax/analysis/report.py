@@ -17,6 +17,7 @@ from pi_jax.analysis.peers import peers_table
 from pi_jax.analysis.random_scores import RANDOM_SCORES
 from pi_jax.analysis.runs import in_table_order, load_run, policy_order, version_notes, with_variant_labels
 from pi_jax.analysis.tables import markdown_table, paper_table, table_rows
+from pi_jax.analysis.update_sizes import updates_table
 
 
 def write_report(
@@ -28,8 +29,9 @@ def write_report(
     random_scores: str | pathlib.Path = RANDOM_SCORES,
 ) -> dict[str, Any]:
     """Writes learning_curves.png, table1.md, table1.csv and (where the runs allow, see
-    pi_jax.analysis.aggregate_report) aggregate.md and aggregate.png, and evaluation.md (where a run has
-    an eval.json) to `out_dir`; returns paths, table,
+    pi_jax.analysis.aggregate_report) aggregate.md and aggregate.png, evaluation.md (where a run has
+    an eval.json) and updates.md (where a run is long enough, pi_jax.analysis.update_sizes) to
+    `out_dir`; returns paths, table,
     aggregates and notes (`claims`: PI against SCN and MLP, task by task, beside the paper's
     with `paper`; `peers`: with `paper`, the Gymnasium tasks at 1M steps beside published PPO).
     `smooth`: the curves' smoothing window in env steps (None: `default_window`;
@@ -55,6 +57,9 @@ def write_report(
     )
     with open(out_dir / "table1.csv", "w", newline="") as f:
         csv.writer(f).writerows([table.header, *table.rows])
+    updates = updates_table(runs)
+    if updates:
+        (out_dir / "updates.md").write_text(updates)
     window = plot_learning_curves(runs, out_dir / "learning_curves.png", smooth, band)
     policies = sorted(dict.fromkeys(r.policy for r in runs), key=policy_order)
     aggregates, aggregate_notes = write_aggregates(
@@ -74,5 +79,6 @@ def write_report(
         "table": table,
         "claims": table.notes,
         "peers": peers,
+        "updates": out_dir / "updates.md" if updates else None,
         "notes": notes,
     }

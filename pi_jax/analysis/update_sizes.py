@@ -1,0 +1,71 @@
+"""How large each run's updates were: over a window of updates, the mean of its KL and clipping
+metrics and, where the run logged them, of each branch's update and change of output
+(pi_jax.learners.onpolicy.diagnostics). `updates.md` of `python -m pi_jax.report`.
+
+The window leaves out the first updates (a fresh policy barely moves) and the last (the
+annealed learning rate shrinks every step): it compares the policies where they learn.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from pi_jax.analysis.markdown import table_lines
+from pi_jax.analysis.runs import RunCurves
+from pi_jax.run.directory import read_metrics
+
+WINDOW = (200, 600)
+"""Updates first..last (inclusive) averaged: issue 28's window, of the paper preset's 977."""
+COLUMNS = (
+    "approx_kl",
+    "final_kl",
+    "clip_fraction",
+    "kl_past_target",
+    "update_norm_linear",
+    "update_norm_nonlinear",
+    "update_norm_lstm",
+    "action_change_linear",
+    "action_change_nonlinear",
+    "action_change_lstm",
+)
+
+
+def window_means(rows: Sequence[dict], window: tuple[int, int] = WINDOW) -> dict[str, float]:
+    """{column: mean over the rows (every seed) of updates in `window`}; NaN for a column the
+    rows lack or leave empty there."""
+    first, last = window
+    inside = [row for row in rows if first <= row["update"] <= last]
+    means = {}
+    for column in COLUMNS:
+        values = [row.get(column, math.nan) for row in inside]
+        finite = [v for v in values if not math.isnan(v)]
+        means[column] = float(np.mean(finite)) if finite else math.nan
+    return means
+
+
+def updates_table(runs: Sequence[RunCurves], window: tuple[int, int] = WINDOW) -> str | None:
+    """A markdown table, a row per run that reaches the window: the window's means of COLUMNS
+    (those that no run has left out); None if no run reaches it."""
+    means = {}
+    for run in runs:
+        rows = read_metrics(run.run_dir)
+        if rows and max(row["update"] for row in rows) >= window[0]:
+            means[(run.env, run.policy)] = window_means(rows, window)
+    if not means:
+        return None
+    shown = [c for c in COLUMNS if any(not math.isnan(m[c]) for m in means.values())]
+    rows = [
+        [env, policy, *("–" if math.isnan(m[c]) else f"{m[c]:.3g}" for c in shown)]
+        for (env, policy), m in means.items()
+    ]
+    first, last = window
+    return (
+        "\n".join(table_lines(["task", "policy", *shown], rows))
+        + f"\n\nMeans over updates {first}-{last} and every seed (metrics.csv; pi_jax/analysis/update_sizes.py). "
+        "`approx_kl` is PPO's mean over its minibatch steps, each measured before the step; `final_kl` the KL "
+        "on the whole rollout after the update; `kl_past_target` the share of steps taken past a KL of 0.02 "
+        "(docs/stability.md). A dash: the run did not log it, or its policy has no such branch.\n"
+    )

@@ -1,0 +1,33 @@
+"""How large each run's updates were (pi_jax/analysis/update_sizes.py): window means by hand, and
+the committed Table-1 campaign's KL table as issue 28 quotes it."""
+
+import math
+
+import pytest
+from conftest import ROOT
+
+from pi_jax.analysis.runs import load_run
+from pi_jax.analysis.update_sizes import updates_table, window_means
+
+
+def test_window_means_average_every_seed_inside_the_window_and_skip_empty_cells():
+    rows = [
+        {"update": u, "approx_kl": float(u), "final_kl": math.nan if u < 300 else 1.0}
+        for u in (199, 200, 300, 600, 601)
+        for _seed in (1, 2)
+    ]
+    means = window_means(rows, (200, 600))
+    assert means["approx_kl"] == pytest.approx((200 + 300 + 600) / 3)
+    assert means["final_kl"] == 1.0
+    assert math.isnan(means["clip_fraction"]) and math.isnan(means["update_norm_lstm"])
+
+
+def test_the_committed_campaign_shows_pis_updates_several_times_larger_in_kl():
+    cells = [load_run(ROOT / "results" / "table1" / f"brax-walker2d-{p}") for p in ("pi", "scn", "mlp")]
+    lines = updates_table(cells).splitlines()
+    assert lines[0] == "| task | policy | approx_kl | clip_fraction |"  # logged before the diagnostics
+    assert lines[2:5] == [
+        "| brax-walker2d | pi | 0.182 | 0.643 |",
+        "| brax-walker2d | scn | 0.0273 | 0.333 |",
+        "| brax-walker2d | mlp | 0.0261 | 0.323 |",
+    ]
