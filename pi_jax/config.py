@@ -202,6 +202,11 @@ class Config:
     """Running average of the Kronecker factors: new = decay * old + (1 - decay) * batch."""
     kfac_inverse_every: int = 1
     """Refresh the factors' eigendecompositions every this many updates."""
+    kfac_desired_kl: float | None = None
+    """If set, the step size adapts to this KL per update, as Baselines' original continuous-control
+    ACKTR (acktr_cont.py, 0.002): starting at learning_rate, it is divided by 1.5 after an update
+    whose KL exceeds twice this and multiplied by 1.5 after one below half, kept in [1e-8, 1].
+    None: learning_rate as given (annealed or not)."""
 
     # --- networks
     lstm_hidden_size: int = 64
@@ -445,6 +450,13 @@ def validated(config: Config) -> Config:
     _check(c.kfac_kl_clip > 0, f"kfac_kl_clip must be positive, got {c.kfac_kl_clip}")
     _check(c.kfac_damping > 0, f"kfac_damping must be positive, got {c.kfac_damping}")
     _check(0 <= c.kfac_stats_decay < 1, f"kfac_stats_decay must be in [0, 1), got {c.kfac_stats_decay}")
+    if c.kfac_desired_kl is not None:
+        _check(c.kfac_desired_kl > 0, f"kfac_desired_kl must be positive (or null), got {c.kfac_desired_kl}")
+        _check(c.algorithm == "acktr", "kfac_desired_kl adapts ACKTR's step size; it needs algorithm: acktr")
+        _check(
+            not c.anneal_learning_rate,
+            "kfac_desired_kl adapts the step size from learning_rate; set anneal_learning_rate: false",
+        )
     _check(c.reward_scale > 0, f"reward_scale must be positive, got {c.reward_scale}")
     for name in ("entropy_coef", "value_coef"):
         _check(getattr(c, name) >= 0, f"{name} must be non-negative, got {getattr(c, name)}")

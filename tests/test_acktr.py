@@ -165,3 +165,53 @@ def test_report_shows_acktr_beside_ppo(acktr_tiny_run, tiny_run, tmp_path):
     assert result["header"] == ["task", "average: pi", "average: pi/acktr", "final: pi", "final: pi/acktr"]
     mean = np.mean([s["average_reward"] for s in acktr_summary["per_seed"].values()])
     assert result["rows"][0][2].startswith(f"{mean:.1f} ± ")
+
+
+@pytest.fixture(scope="module")
+def adaptive_run(tmp_path_factory):
+    """The tiny config with ACKTR's KL-adaptive step size (acktr_cont.py's), in one go."""
+    from pi_jax.run.experiment import train
+
+    config = acktr_config("pi", seeds=2, kfac_desired_kl=0.002, anneal_learning_rate=False, learning_rate=0.03)
+    run_dir = tmp_path_factory.mktemp("adaptive") / "run"
+    state, summary = train(config, run_dir, progress=False)
+    return config, run_dir, state, summary
+
+
+@pytest.mark.slow
+def test_the_adaptive_step_size_is_set_by_each_updates_kl_and_resumes_bitwise(adaptive_run, tmp_path):
+    """metrics.csv's learning_rate is each update's step size: 0.03 first, then the rule applied
+    to the KL after the update before (approx_kl); it is state, so a resumed run equals one go.
+    (Within float32 rounding: XLA may divide by 1.5 inside the program as a multiplication.)"""
+    from conftest import assert_same_bits
+
+    from pi_jax.run.directory import read_metrics
+    from pi_jax.run.experiment import train
+
+    config, run_dir, one_go, _ = adaptive_run
+    rows = read_metrics(run_dir)
+    for seed in (1, 2):
+        mine = [row for row in rows if row["seed"] == seed]
+        step = np.float32(0.03)
+        for row in mine:
+            np.testing.assert_allclose(row["learning_rate"], step, rtol=1e-6)
+            step = np.float32(kfac.adapted_step_size(step, np.float32(row["approx_kl"]), 0.002))
+        np.testing.assert_allclose(one_go.opt_state.step_size[seed - 1], step, rtol=1e-6)
+    _, stopped = train(config, tmp_path / "run", progress=False, stop_after_updates=2)
+    assert stopped["status"] == "interrupted"
+    resumed, _ = train(config, tmp_path / "run", resume=True, progress=False)
+    assert_same_bits(resumed, one_go)
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        (dict(algorithm="ppo"), "kfac_desired_kl adapts ACKTR's step size; it needs algorithm: acktr"),
+        (dict(anneal_learning_rate=True), "set anneal_learning_rate: false"),
+        (dict(kfac_desired_kl=-1.0), "kfac_desired_kl must be positive (or null), got -1.0"),
+    ],
+)
+def test_the_adaptive_step_size_refuses_what_it_cannot_do(changes, message):
+    base = dict(algorithm="acktr", kfac_desired_kl=0.002, anneal_learning_rate=False)
+    with pytest.raises(config_lib.ConfigError, match=message.replace("(", "\\(").replace(")", "\\)")):
+        config_lib.from_dict({**base, **changes}, base=config_lib.load("tiny"))

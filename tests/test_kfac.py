@@ -120,3 +120,16 @@ def test_a_layer_applied_twice_is_refused():
     params = module.init(jax.random.PRNGKey(0), jnp.zeros(3))
     with pytest.raises(ValueError, match="applied twice"), taps.recording():
         module.apply(params, module.apply(params, jnp.ones((1, 3)))[:, :2].repeat(2, axis=1)[:, :3])
+
+
+def test_the_kl_adaptive_step_size_follows_acktr_conts_rule():
+    """Baselines' acktr_cont.py, desired KL 0.002, from 0.03: too high (> 0.004) divides by 1.5,
+    too low (< 0.001) multiplies by 1.5, in between keeps it; never past [1e-8, 1]."""
+    step, seen = jnp.float32(0.03), []
+    for kl in [0.01, 0.0041, 0.004, 0.002, 0.001, 0.0009, 0.0]:
+        step = kfac.adapted_step_size(step, kl, 0.002)
+        seen.append(float(step))
+    expected = [0.02, 0.02 / 1.5, 0.02 / 1.5, 0.02 / 1.5, 0.02 / 1.5, 0.02, 0.03]
+    np.testing.assert_allclose(seen, expected, rtol=1e-6)
+    assert float(kfac.adapted_step_size(jnp.float32(0.9), 0.0, 0.002)) == 1.0
+    assert float(kfac.adapted_step_size(jnp.float32(1.2e-8), 1.0, 0.002)) == np.float32(1e-8)

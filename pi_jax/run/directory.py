@@ -49,6 +49,7 @@ METRIC_COLUMNS = (
     "approx_kl",
     "clip_fraction",
     "log_std",
+    "learning_rate",
     *DIAGNOSTIC_COLUMNS,
 )
 """Per (update, seed); the diagnostics of what the update did: pi_jax.learners.onpolicy.diagnostics."""

@@ -224,6 +224,40 @@ def trust_region_scale(grads, step, learning_rate, kl_clip: float) -> jax.Array:
     return jnp.minimum(1.0, jnp.sqrt(kl_clip / jnp.maximum(predicted_kl, 1e-30)))
 
 
+STEP_SIZE_RANGE = (1e-8, 1.0)
+"""Where the KL-adaptive step size stays (acktr_cont.py's min_stepsize, max_stepsize)."""
+
+
+def adapted_step_size(step_size: jax.Array, kl: jax.Array, desired_kl: float) -> jax.Array:
+    """Baselines' original continuous-control ACKTR (acktr_cont.py): after an update whose KL
+    exceeds twice `desired_kl` the step size is divided by 1.5, after one below half it is
+    multiplied by 1.5, else kept; always within STEP_SIZE_RANGE."""
+    low, high = STEP_SIZE_RANGE
+    smaller = jnp.maximum(step_size / 1.5, low)
+    larger = jnp.minimum(step_size * 1.5, high)
+    return jnp.where(kl > 2 * desired_kl, smaller, jnp.where(kl < desired_kl / 2, larger, step_size))
+
+
+class AdaptiveStepState(NamedTuple):
+    kfac: KFACState
+    step_size: jax.Array
+    """The step size of the next update (the learner adapts it: `adapted_step_size`)."""
+
+
+def kl_adaptive(inner: optax.GradientTransformationExtraArgs, initial_step_size: float):
+    """`inner` (a `kfac`) stepping with a step size held in the state instead of its own
+    learning rate; the learner sets the next one from the update's KL (`adapted_step_size`)."""
+
+    def init(params) -> AdaptiveStepState:
+        return AdaptiveStepState(inner.init(params), jnp.float32(initial_step_size))
+
+    def update(grads, state: AdaptiveStepState, params=None, **extra):
+        updates, kfac_state = inner.update(grads, state.kfac, params, learning_rate=state.step_size, **extra)
+        return updates, AdaptiveStepState(kfac_state, state.step_size)
+
+    return optax.GradientTransformationExtraArgs(init, update)
+
+
 def kfac(
     plan: Blocks,
     learning_rate: float | optax.Schedule,
@@ -234,7 +268,8 @@ def kfac(
     inverse_every: int = 1,
 ) -> optax.GradientTransformationExtraArgs:
     """K-FAC with Baselines' trust region and momentum. `update(grads, state, params,
-    factors=...)` takes this batch's `fisher_factors` and returns the parameter update.
+    factors=...)` takes this batch's `fisher_factors` and returns the parameter update;
+    `learning_rate=` there overrides the schedule (`kl_adaptive`).
 
     The running factors start at the first batch's (no zero-initialised bias) and then decay by
     `stats_decay` per update; their eigendecompositions are refreshed when the update count is a
@@ -252,7 +287,7 @@ def kfac(
             trust_scale=jnp.ones(()),
         )
 
-    def update(grads, state: KFACState, params=None, *, factors: Mapping[Path, Factors], **_):
+    def update(grads, state: KFACState, params=None, *, factors: Mapping[Path, Factors], learning_rate=None, **_):
         del params
         decay = jnp.where(state.count == 0, 0.0, stats_decay)
         running = tuple(
@@ -268,7 +303,7 @@ def kfac(
                 lambda: state.eigen,
             )
         step = natural_gradient(plan, eigen, grads, damping)
-        lr = schedule(state.count)
+        lr = schedule(state.count) if learning_rate is None else learning_rate
         scale = trust_region_scale(grads, step, lr, kl_clip)
         velocity = jax.tree.map(lambda m, s: momentum * m + scale * s, state.momentum, step)
         updates = jax.tree.map(lambda v: -lr * v, velocity)

@@ -67,6 +67,7 @@ class ACKTRTrainer(OnPolicyTrainer):
             if config.anneal_learning_rate
             else config.learning_rate
         )
+        self.learning_rate = learning_rate if callable(learning_rate) else (lambda count: learning_rate)
         self.optimizer = kfac.kfac(
             self.plan,
             learning_rate,
@@ -76,6 +77,8 @@ class ACKTRTrainer(OnPolicyTrainer):
             stats_decay=config.kfac_stats_decay,
             inverse_every=config.kfac_inverse_every,
         )
+        if config.kfac_desired_kl is not None:  # the step size adapts to the KL (acktr_cont.py)
+            self.optimizer = kfac.kl_adaptive(self.optimizer, config.learning_rate)
 
     def abstract_params(self):
         """The parameters' shapes (nothing computed): what the block plan is made from."""
@@ -92,14 +95,20 @@ class ACKTRTrainer(OnPolicyTrainer):
             params, data, self.policy.apply, self.value.apply, self.config
         )
         factors = curvature.fisher_factors(self.plan, self.policy, self.value, params, data, key)
+        adaptive = self.config.kfac_desired_kl is not None
+        step_size = state.opt_state.step_size if adaptive else self.learning_rate(state.opt_state.count)
         updates, opt_state = self.optimizer.update(grads, state.opt_state, params, factors=factors)
         params = optax.apply_updates(params, updates)
+        kl = policy_kl(params, data, self.policy.apply)
+        if adaptive:
+            opt_state = opt_state._replace(step_size=kfac.adapted_step_size(step_size, kl, self.config.kfac_desired_kl))
         metrics = {
             "loss": loss,
             **diagnostics,
-            "approx_kl": policy_kl(params, data, self.policy.apply),
-            "clip_fraction": 1.0 - opt_state.trust_scale,
+            "approx_kl": kl,
+            "clip_fraction": 1.0 - (opt_state.kfac if adaptive else opt_state).trust_scale,
             "log_std": params["log_std"].mean(),
+            "learning_rate": jnp.asarray(step_size, jnp.float32),
             **group_norms(grads, "grad_norm"),
             **update_diagnostics(state.params, params, data, self.policy.apply),
             "kl_past_target": jnp.float32(0.0),  # its one step starts from the rollout's policy: KL 0

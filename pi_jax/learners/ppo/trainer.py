@@ -34,6 +34,8 @@ class PPOTrainer(OnPolicyTrainer):
             optax.clip_by_global_norm(config.max_grad_norm),
             optax.adam(learning_rate, eps=config.adam_eps),
         )
+        self.learning_rate = learning_rate if callable(learning_rate) else optax.constant_schedule(learning_rate)
+        """Adam's step size at a step count (num_epochs x num_minibatches steps per update)."""
 
     def _minibatch_step(self, carry, batch: SequenceBatch):
         params, opt_state = carry
@@ -67,10 +69,12 @@ class PPOTrainer(OnPolicyTrainer):
             (state.params, state.opt_state),
             jax.random.split(epoch_key, self.config.num_epochs),
         )
+        c = self.config
         new_state = state.replace(params=params, opt_state=opt_state, update_count=state.update_count + 1)
         return new_state, {
             **jax.tree.map(jnp.mean, steps),
             "kl_past_target": jnp.mean(steps["approx_kl"] > KL_TARGET),
             **update_diagnostics(state.params, params, data, self.policy.apply),
             "log_std": params["log_std"].mean(),
+            "learning_rate": self.learning_rate(state.update_count * c.num_epochs * c.num_minibatches),
         }
