@@ -44,7 +44,7 @@ def test_a_child_that_writes_no_metrics_is_killed_and_started_again_until_max_st
     lines = []
     commands = Commands(first=[*NEVER_WRITES, run], again=[*FINISHES, run], fresh=True)
     with pytest.raises(RunStalled) as info:
-        supervise(commands, run, stall_seconds=1.0, max_stalls=1, log=lines.append)
+        supervise(commands, run, stall_seconds=1.0, max_stalls=1, log=lines.append, compile_seconds=1.0)
     assert str(info.value).startswith(f"{run} stalled 2 times, more than --max-stalls 1 (the last time: no new metrics")
     assert "killed the training process (pid " in str(info.value)
     assert str(info.value).endswith("; it has no checkpoint")
@@ -59,7 +59,7 @@ def test_after_a_stall_the_run_continues_from_its_checkpoint_and_says_so_in_its_
     (run / "checkpoints" / "4").mkdir(parents=True)
     lines = []
     commands = Commands(first=[*NEVER_WRITES, run], again=[*FINISHES, run], fresh=False)
-    assert supervise(commands, run, stall_seconds=1.0, log=lines.append) == 0
+    assert supervise(commands, run, stall_seconds=1.0, log=lines.append, compile_seconds=1.0) == 0
     assert "continuing from its checkpoint of update 4 (stall 1 of at most 3)" in lines[0]
     assert json.loads((run / "summary.json").read_text()) == {"status": "completed", "stalls": 1}
     assert (run / "started").read_text() == "x" and (run / "checkpoints" / "4").is_dir()

@@ -114,12 +114,14 @@ def test_a_negative_stall_limit_exits_2_with_one_line(capsys):
 # ------------------------------------------------------------------ the watchdog, on a clock of its own
 
 
-def test_until_the_first_chunk_the_watchdog_allows_the_floor_alone():
-    watchdog = Watchdog(floor=60.0, size=-1, last_change=0.0)
-    watchdog.observe(59.5, -1)  # imports and compile: no metrics yet
-    assert not watchdog.stalled(59.5) and watchdog.stalled(60.5)
-    watchdog.observe(60.5, 100)  # the first chunk's rows, just in time
-    assert not watchdog.stalled(120.0) and watchdog.stalled(121.0)
+def test_until_the_first_chunk_the_watchdog_allows_the_compile_its_time():
+    watchdog = Watchdog(floor=60.0, size=-1, last_change=0.0, compile_seconds=300.0)
+    watchdog.observe(0.5, 100)  # the header
+    watchdog.observe(299.5, 100)  # imports and compile: no rows yet, however short the floor
+    assert not watchdog.stalled(299.5) and watchdog.stalled(301.0)
+    watchdog.observe(300.5, 200)  # the first chunk's rows, just in time
+    assert watchdog.limit() == 60.0  # the floor alone, until a gap between chunks is seen
+    assert not watchdog.stalled(360.0) and watchdog.stalled(361.0)
 
 
 def test_the_watchdog_allows_twenty_times_the_median_gap_between_chunks_when_that_is_longer():

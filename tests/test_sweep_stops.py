@@ -95,7 +95,9 @@ def test_a_stalled_training_process_is_killed_and_the_cell_continues_in_the_same
     process, pid = start_sweep_and_freeze_its_run(stalled, run, "--stall-min", "0.5")
     output, _ = process.communicate(timeout=600)
     assert process.returncode == 0, output
-    log = "".join(p.read_text() for p in (tmp_path / "stalled" / ".submitit").glob("*_log.out"))
+    log = "".join(
+        p.read_text() for p in (tmp_path / "stalled" / ".submitit").glob("*_log.*")
+    )  # the stall line is on stderr
     assert f"killed the training process (pid {pid}); continuing from its checkpoint of update" in log
     assert "; stalled once, killed and continued from its last checkpoint; log: " in output
     assert_metrics_of_a_run_never_stopped(run, never_stopped)

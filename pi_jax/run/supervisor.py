@@ -42,7 +42,7 @@ from collections.abc import Callable, Sequence
 from pi_jax.console.stderr_filter import STOP_SIGNALS
 from pi_jax.errors import UserError
 from pi_jax.run.directory import read_summary, saved_updates, write_atomic
-from pi_jax.run.watchdog import Stalled, Watchdog, file_size, seconds_text
+from pi_jax.run.watchdog import COMPILE_SECONDS, Stalled, Watchdog, file_size, seconds_text
 
 STALL_MINUTES = 15.0
 """Default `--stall-min`: far above the import and compile before a run's first chunk (1-2 min)."""
@@ -81,15 +81,17 @@ def supervise(
     stall_seconds: float,
     max_stalls: int = MAX_STALLS,
     log: Callable[[str], None] | None = None,
+    compile_seconds: float = COMPILE_SECONDS,
 ) -> int:
     """Runs `commands.first` to its end, continuing the run after each stall; its exit status.
 
     A stall past the `max_stalls`-th raises RunStalled with one line that names the run and its
     last checkpoint. A run continued after stalls records how many in summary.json (`stalls`).
-    `log` says each stall (default: to stderr).
+    `log` says each stall (default: to stderr); `compile_seconds`: the least time allowed before
+    the first chunk (`Watchdog`).
     """
     log = log or functools.partial(print, file=sys.stderr, flush=True)
-    watcher = _Watcher(stall_seconds)
+    watcher = _Watcher(stall_seconds, compile_seconds)
     command, stalls = commands.first, 0
     with watcher.passing_signals():
         while True:
@@ -137,8 +139,9 @@ def _record_stalls(run_dir: pathlib.Path, stalls: int) -> None:
 class _Watcher:
     """Runs one child at a time, watches its metrics file, and passes stop signals on to it."""
 
-    def __init__(self, stall_seconds: float, poll_seconds: float = POLL_SECONDS):
+    def __init__(self, stall_seconds: float, compile_seconds: float, poll_seconds: float = POLL_SECONDS):
         self.stall_seconds = stall_seconds
+        self.compile_seconds = compile_seconds
         self.poll_seconds = poll_seconds
         self.child: subprocess.Popen | None = None
         self.watchdog: Watchdog | None = None
@@ -147,7 +150,9 @@ class _Watcher:
     def run(self, command: Sequence[str], metrics: pathlib.Path) -> int:
         """Runs `command` to its end and returns its exit status (128 + N for signal N, as a
         shell says it); Stalled (the child killed) if `metrics` stops growing."""
-        self.watchdog = Watchdog(self.stall_seconds, file_size(metrics), time.monotonic())
+        self.watchdog = Watchdog(
+            self.stall_seconds, file_size(metrics), time.monotonic(), compile_seconds=self.compile_seconds
+        )
         # The child asks to be stopped when this process dies (`stop_with_watcher`) rather than
         # a preexec_fn doing it: that would fork this process, whose jax threads make a fork unsafe.
         self.child = subprocess.Popen(command, env={**os.environ, WATCHER_PID: str(os.getpid())})

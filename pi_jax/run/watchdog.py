@@ -14,6 +14,9 @@ import pathlib
 
 STALL_FACTOR = 20.0
 """A stall is also this many times the median gap between chunks, when that is longer."""
+COMPILE_SECONDS = 15 * 60.0
+"""Allowed before the first chunk's rows, which follow the compile (a minute or several; more on a
+busy machine), however short the floor: a short --stall-min must not kill a compile."""
 
 
 @dataclasses.dataclass
@@ -22,8 +25,10 @@ class Watchdog:
 
     Progress is `metrics.csv` growing, which it does after every chunk (a few seconds to a
     minute). The process has stalled when nothing grew for longer than `limit()`: `floor`
-    seconds, or `factor` times the median gap between its chunks if that is longer. Until one
-    gap between two chunks has been seen, the floor alone holds.
+    seconds, or `factor` times the median gap between its chunks if that is longer. Until the
+    file has changed twice (a new run's header, then its first chunk; a resumed run's first two
+    chunks), the compile is in that time, so the limit is at least `compile_seconds`; then,
+    until one gap between two chunks has been seen, the floor alone holds.
 
     The gap that ends at the file's second change is not counted: a new run writes the header
     (a resumed one drops the rows after its checkpoint) before it compiles, so that gap holds
@@ -36,6 +41,7 @@ class Watchdog:
     last_change: float
     """When the process started or the file last changed (seconds, a monotonic clock)."""
     factor: float = STALL_FACTOR
+    compile_seconds: float = COMPILE_SECONDS
     gaps: list[float] = dataclasses.field(default_factory=list)
     """Seconds between consecutive changes of the file, the first of them ending at its third change."""
     changes: int = 0
@@ -51,6 +57,8 @@ class Watchdog:
 
     def limit(self) -> float:
         """Seconds without progress that count as a stall."""
+        if self.changes < 2:
+            return max(self.floor, self.compile_seconds)
         if not self.gaps:
             return self.floor
         median = sorted(self.gaps)[len(self.gaps) // 2]
