@@ -19,10 +19,10 @@ def _add_xla_flag(name: str, value: str) -> None:
 # XLA reads these flags when its CPU backend starts, so they are set at import,
 # before the first computation. A value the user put in XLA_FLAGS is kept.
 #
-# XLA's CPU runtime can wedge (all worker threads idle, the program never
-# finishes) on some vmapped graphs: the 5-seed hopper `pi` training chunk does,
-# with jax/jaxlib 0.10.1 and 0.10.2 alike. Its concurrency-optimised scheduler is
-# what exposes it here; turning it off avoids the hang.
+# XLA's concurrency-optimised scheduler off: with it, the QRs of the 5-seed hopper `pi`
+# init ran at once and deadlocked jaxlib 0.10's batched LAPACK kernels. The init now runs
+# its seeds one after another, which avoids that at its source (docs/xla-hangs.md); the flag
+# stays because every committed result and benchmark was compiled with it.
 _add_xla_flag("xla_cpu_enable_concurrency_optimized_scheduler", "false")
 if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
     # MuJoCo picks its OpenGL backend once, when it is first imported (brax imports it): EGL

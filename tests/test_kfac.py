@@ -133,3 +133,18 @@ def test_the_kl_adaptive_step_size_follows_acktr_conts_rule():
     np.testing.assert_allclose(seen, expected, rtol=1e-6)
     assert float(kfac.adapted_step_size(jnp.float32(0.9), 0.0, 0.002)) == 1.0
     assert float(kfac.adapted_step_size(jnp.float32(1.2e-8), 1.0, 0.002)) == np.float32(1e-8)
+
+
+def test_eigh_under_vmap_is_one_matrix_per_lapack_call_with_the_same_eigenpairs():
+    """Batched eigh calls can deadlock jaxlib 0.10 (docs/xla-hangs.md): vmapped, kfac.eigh runs
+    one matrix per LAPACK call, and gives what an eigh of each matrix alone gives, bit for bit."""
+    a = jax.random.normal(jax.random.PRNGKey(0), (2, 3, 40, 40))
+    a = a @ jnp.swapaxes(a, -1, -2)
+    batched = jax.jit(jax.vmap(jax.vmap(kfac.eigh)))
+    calls = [line for line in batched.lower(a).compile().as_text().splitlines() if "lapack_ssyevd" in line]
+    assert calls and all("= (f32[40,40]{" in call for call in calls), calls  # one [40, 40] matrix each
+    values, vectors = batched(a)
+    alone_values, alone_vectors = kfac.eigh(a[1, 2])
+    np.testing.assert_array_equal(values[1, 2], alone_values)
+    np.testing.assert_array_equal(vectors[1, 2], alone_vectors)
+    np.testing.assert_allclose(vectors[1, 2] @ jnp.diag(values[1, 2]) @ vectors[1, 2].T, a[1, 2], rtol=1e-4, atol=1e-3)

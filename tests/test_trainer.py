@@ -88,13 +88,19 @@ def test_a_partial_chunk_runs_only_its_updates(tiny_config, single_seed_program)
     assert_same_bits(whole, twice)
 
 
-def test_the_init_program_trains_exactly_as_an_optimised_build_of_init(single_seed_program):
-    """`Program.init` is compiled with less optimisation (it runs once), which changes no result.
+def test_the_init_program_trains_exactly_as_an_optimised_vmapped_init(tiny_config, single_seed_program):
+    """`Program.init` runs the seeds one after another (a batched QR can deadlock jaxlib 0.10,
+    docs/xla-hangs.md) and is compiled with less optimisation (it runs once); neither changes
+    a result.
 
     The parameters are equal bit for bit. Some physics quantities that MJX derives
     from the positions and velocities round differently; no step reads them back,
     so one chunk later the whole state is equal bit for bit.
     """
+    two_seeds, keys = build_program(tiny_config), seed_keys(2)  # only its init compiles here
+    assert tiny_config.seeds == 2
+    assert_same_bits(two_seeds.init(keys).params, jax.jit(jax.vmap(two_seeds.trainer.init))(keys).params)
+
     program, keys = single_seed_program, seed_keys(1)
     state = program.init(keys)
     reference = jax.jit(jax.vmap(program.trainer.init))(keys)

@@ -169,9 +169,31 @@ class KFACState(NamedTuple):
     """The last step's trust-region scale (1: inside the region)."""
 
 
+@jax.custom_batching.custom_vmap
+def eigh(matrix: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """`jnp.linalg.eigh` of one symmetric [n, n] matrix that stays one matrix per LAPACK call under
+    `vmap` (its batches run one after another, `lax.map`).
+
+    jaxlib 0.10's LAPACK kernels split a batched call over XLA's intra-op thread pool and block
+    until the pieces are done; when every thread of that pool blocks so (the seeds' updates
+    vmapped on two or more CPU devices), none is left to run them, and the program never
+    finishes (docs/xla-hangs.md). One matrix per call runs inline. The eigenpairs are the same.
+    """
+    values, vectors = jnp.linalg.eigh(matrix)
+    return values, vectors
+
+
+@eigh.def_vmap
+def _eigh_each(axis_size: int, in_batched: list[bool], matrix: jax.Array):
+    del axis_size
+    if not in_batched[0]:
+        return eigh(matrix), (False, False)
+    return jax.lax.map(eigh, matrix), (True, True)
+
+
 def _eigen(factors: Factors) -> Eigen:
-    input_values, input_vectors = jnp.linalg.eigh(factors.inputs)
-    grad_values, grad_vectors = jnp.linalg.eigh(factors.output_grads)
+    input_values, input_vectors = eigh(factors.inputs)
+    grad_values, grad_vectors = eigh(factors.output_grads)
     # a covariance is positive semi-definite; round-off can make its smallest eigenvalues negative
     return Eigen(jnp.maximum(input_values, 0.0), input_vectors, jnp.maximum(grad_values, 0.0), grad_vectors)
 

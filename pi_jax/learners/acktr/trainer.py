@@ -85,7 +85,12 @@ class ACKTRTrainer(OnPolicyTrainer):
         return jax.eval_shape(self.init_params, jax.random.PRNGKey(0))
 
     def learn_seeds(self, states: TrainState, data: SequenceBatch, keys: jax.Array):
-        """`learn` for all seeds [S], one after another (`lax.map`)."""
+        """`learn` for all seeds [S], one after another (`lax.map`).
+
+        Vmapped, as PPO's are, the seeds' updates hung on jaxlib 0.10 until K-FAC's eigh ran one
+        matrix per call (`kfac.eigh`); now both finish, equally fast on the 5-seed hopper chunk
+        (docs/xla-hangs.md), and `lax.map` keeps the committed ACKTR results bit for bit.
+        """
         return over_seeds(self.learn, "map")(states, data, keys)
 
     def learn(self, state: TrainState, data: SequenceBatch, key: jax.Array) -> tuple[TrainState, dict]:
