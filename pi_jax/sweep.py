@@ -15,7 +15,7 @@ submitit as `slurm_KEY`, e.g. `--slurm partition=gpu`); a cell warned of its tim
 preempted saves its checkpoint and is requeued, and resumes where it stopped.
 
 Each cell's `train.py` watches its own training process (pi_jax.run.supervisor): one whose
-`metrics.csv` stops growing (XLA's CPU runtime can hang in a chunk, every thread idle) is
+`metrics.csv` stops growing (a compiled program can hang on the CPU, every thread idle) is
 killed after `--stall-min` minutes, or 20 times the median gap between its chunks if that is
 longer, and the run continues from its last checkpoint, up to MAX_STALLS times.
 """
