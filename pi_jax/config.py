@@ -50,6 +50,8 @@ POLICIES = ("pi", "mlp", "scn", "linear", "nonlinear", "lstm")
 ALGORITHMS = ("ppo", "acktr")
 """`ppo` (pi_jax.learners.ppo: clipped surrogate, Adam, epochs of minibatches) or `acktr` (pi_jax.learners.acktr:
 one K-FAC natural-gradient step per rollout, in a trust region)."""
+VALUE_FITS = ("joint", "separate")
+"""ACKTR's two ways of training the value network (`Config.value_fit`)."""
 POLICY_BRANCHES: dict[str, tuple[str, ...]] = {
     "pi": ("linear", "nonlinear", "lstm"),
     "mlp": ("mlp",),
@@ -207,6 +209,21 @@ class Config:
     ACKTR (acktr_cont.py, 0.002): starting at learning_rate, it is divided by 1.5 after an update
     whose KL exceeds twice this and multiplied by 1.5 after one below half, kept in [1e-8, 1].
     None: learning_rate as given (annealed or not)."""
+    value_fit: str = "joint"
+    """How ACKTR trains the value network: `joint`, one K-FAC step on the policy loss plus
+    value_coef times the value loss (Baselines' refactored ACKTR), or `separate`, the value
+    network stepped by a K-FAC of its own, value_fit_steps times per rollout on the squared error
+    to the returns, as the value function of Baselines' original continuous-control ACKTR."""
+    value_fit_steps: int = 25
+    """`value_fit: separate`: K-FAC steps of the value network per rollout."""
+    value_learning_rate: float = 1e-3
+    """`value_fit: separate`: the value K-FAC's learning rate (constant)."""
+    value_kfac_kl_clip: float = 0.3
+    """`value_fit: separate`: the value K-FAC's trust region (as kfac_kl_clip)."""
+    value_kfac_damping: float = 0.1
+    """`value_fit: separate`: the value K-FAC's damping (as kfac_damping)."""
+    value_kfac_stats_decay: float = 0.95
+    """`value_fit: separate`: the value K-FAC's running average of its factors (as kfac_stats_decay)."""
 
     # --- networks
     lstm_hidden_size: int = 64
@@ -456,6 +473,17 @@ def validated(config: Config) -> Config:
         _check(
             not c.anneal_learning_rate,
             "kfac_desired_kl adapts the step size from learning_rate; set anneal_learning_rate: false",
+        )
+    _check(c.value_fit in VALUE_FITS, f"value_fit must be one of {', '.join(VALUE_FITS)}, got {c.value_fit!r}")
+    if c.value_fit == "separate":
+        _check(c.algorithm == "acktr", "value_fit: separate trains ACKTR's value network; it needs algorithm: acktr")
+        _check(c.value_fit_steps >= 1, f"value_fit_steps must be at least 1, got {c.value_fit_steps}")
+        _check(c.value_learning_rate > 0, f"value_learning_rate must be positive, got {c.value_learning_rate}")
+        _check(c.value_kfac_kl_clip > 0, f"value_kfac_kl_clip must be positive, got {c.value_kfac_kl_clip}")
+        _check(c.value_kfac_damping > 0, f"value_kfac_damping must be positive, got {c.value_kfac_damping}")
+        _check(
+            0 <= c.value_kfac_stats_decay < 1,
+            f"value_kfac_stats_decay must be in [0, 1), got {c.value_kfac_stats_decay}",
         )
     _check(c.reward_scale > 0, f"reward_scale must be positive, got {c.reward_scale}")
     for name in ("entropy_coef", "value_coef"):

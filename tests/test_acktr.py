@@ -169,10 +169,18 @@ def test_report_shows_acktr_beside_ppo(acktr_tiny_run, tiny_run, tmp_path):
 
 @pytest.fixture(scope="module")
 def adaptive_run(tmp_path_factory):
-    """The tiny config with ACKTR's KL-adaptive step size (acktr_cont.py's), in one go."""
+    """The tiny config with acktr_cont.py's KL-adaptive step size and separate value K-FAC, in one go."""
     from pi_jax.run.experiment import train
 
-    config = acktr_config("pi", seeds=2, kfac_desired_kl=0.002, anneal_learning_rate=False, learning_rate=0.03)
+    config = acktr_config(
+        "pi",
+        seeds=2,
+        kfac_desired_kl=0.002,
+        anneal_learning_rate=False,
+        learning_rate=0.03,
+        value_fit="separate",
+        value_fit_steps=3,
+    )
     run_dir = tmp_path_factory.mktemp("adaptive") / "run"
     state, summary = train(config, run_dir, progress=False)
     return config, run_dir, state, summary
@@ -181,8 +189,9 @@ def adaptive_run(tmp_path_factory):
 @pytest.mark.slow
 def test_the_adaptive_step_size_is_set_by_each_updates_kl_and_resumes_bitwise(adaptive_run, tmp_path):
     """metrics.csv's learning_rate is each update's step size: 0.03 first, then the rule applied
-    to the KL after the update before (approx_kl); it is state, so a resumed run equals one go.
-    (Within float32 rounding: XLA may divide by 1.5 inside the program as a multiplication.)"""
+    to the KL after the update before (approx_kl); it is state, as the value network's own K-FAC
+    is, so a resumed run equals one go. (The rule within float32 rounding: XLA may divide by 1.5
+    inside the program as a multiplication.)"""
     from conftest import assert_same_bits
 
     from pi_jax.run.directory import read_metrics
@@ -196,11 +205,67 @@ def test_the_adaptive_step_size_is_set_by_each_updates_kl_and_resumes_bitwise(ad
         for row in mine:
             np.testing.assert_allclose(row["learning_rate"], step, rtol=1e-6)
             step = np.float32(kfac.adapted_step_size(step, np.float32(row["approx_kl"]), 0.002))
-        np.testing.assert_allclose(one_go.opt_state.step_size[seed - 1], step, rtol=1e-6)
+        np.testing.assert_allclose(one_go.opt_state.policy.step_size[seed - 1], step, rtol=1e-6)
     _, stopped = train(config, tmp_path / "run", progress=False, stop_after_updates=2)
     assert stopped["status"] == "interrupted"
     resumed, _ = train(config, tmp_path / "run", resume=True, progress=False)
     assert_same_bits(resumed, one_go)
+
+
+def test_the_separate_value_fit_is_the_value_networks_own_damped_natural_gradient(env):
+    """`value_fit: separate`: the policy's and the value network's blocks split the plan; the value
+    network's statistics are its Gauss-Newton factors (A of its inputs, G = 4 E[noise^2] at its
+    output), and one fit step is -lr * scale * (A (x) G + damping I)^-1 g, block by block."""
+    from test_kfac import dense_natural_gradient
+
+    config = acktr_config("mlp", value_fit="separate", value_fit_steps=1)
+    trainer = trainer_of(config, env)
+    policy_leaves, value_leaves = set(trainer.policy_plan.of()), set(trainer.value_plan.of())
+    assert policy_leaves | value_leaves == set(trainer.plan.of()) and not policy_leaves & value_leaves
+    assert {leaf[0] for leaf in value_leaves} == {"value"} and len(trainer.value_plan.kronecker) == 3
+
+    t, n = config.rollout_length, config.num_envs
+    obs = jax.random.normal(jax.random.PRNGKey(1), (t, n, env.observation_size))
+    batch = curvature.dummy_batch(config, env.observation_size, None)._replace(
+        obs=obs, returns=jax.random.normal(jax.random.PRNGKey(2), (t, n))
+    )
+    value_params = curvature.part(trainer.init_params(jax.random.PRNGKey(0)), curvature.VALUE_PART)
+    fit_key = jax.random.PRNGKey(3)
+    (step_key,) = jax.random.split(fit_key, 1)
+    factors = curvature.value_fisher_factors(trainer.value_plan, trainer.value, value_params, batch, step_key)
+    shapes = {b.layer: kfac._block_matrix(value_params, b).shape for b in trainer.value_plan.kronecker}
+    first = next(b.layer for b in trainer.value_plan.kronecker if shapes[b.layer][0] == env.observation_size + 1)
+    last = next(b.layer for b in trainer.value_plan.kronecker if shapes[b.layer][1] == 1)
+    rows = np.concatenate([np.asarray(obs).reshape(t * n, -1), np.ones((t * n, 1))], axis=1)
+    np.testing.assert_allclose(factors[first].inputs, rows.T @ rows / (t * n), rtol=1e-5, atol=1e-6)
+    noise = np.asarray(jax.random.normal(step_key, (t, n)))
+    np.testing.assert_allclose(factors[last].output_grads, [[4 * np.mean(noise**2)]], rtol=1e-5)
+
+    start_state = trainer.value_optimizer.init(value_params)
+    fitted, state = trainer.fit_value(value_params, start_state, batch, fit_key)
+    grads = jax.grad(trainer.value_error, argnums=1)(batch, value_params)
+    for block in trainer.value_plan.kronecker:
+        expected = (
+            -config.value_learning_rate
+            * float(state.trust_scale)
+            * dense_natural_gradient(factors[block.layer], kfac._block_matrix(grads, block), config.value_kfac_damping)
+        )
+        step = kfac._block_matrix(fitted, block) - kfac._block_matrix(value_params, block)
+        np.testing.assert_allclose(step, expected, rtol=2e-3, atol=1e-3 * float(np.abs(expected).max()))
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        (dict(value_fit="both"), "value_fit must be one of joint, separate, got 'both'"),
+        (dict(value_fit="separate", algorithm="ppo"), "value_fit: separate trains ACKTR's value network"),
+        (dict(value_fit="separate", value_fit_steps=0), "value_fit_steps must be at least 1, got 0"),
+        (dict(value_fit="separate", value_kfac_damping=0.0), "value_kfac_damping must be positive, got 0.0"),
+    ],
+)
+def test_the_separate_value_fit_refuses_what_it_cannot_do(changes, message):
+    with pytest.raises(config_lib.ConfigError, match=message):
+        config_lib.from_dict({"algorithm": "acktr", **changes}, base=config_lib.load("tiny"))
 
 
 @pytest.mark.parametrize(

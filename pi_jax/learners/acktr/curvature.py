@@ -25,6 +25,8 @@ from pi_jax.models import lstm, taps
 
 POLICY, VALUE = ("policy", "params"), ("value", "params")
 """Where the two networks' flax parameters sit in the trainer's parameter tree."""
+POLICY_PART, VALUE_PART = ("policy", "log_std"), ("value",)
+"""The top-level keys of the parameters each optimiser steps under `value_fit: separate`."""
 LOG_STD_FISHER = 2.0
 
 
@@ -96,3 +98,30 @@ def fisher_factors(blocks: kfac.Blocks, policy, value, params, batch: SequenceBa
     """{block layer: kfac.Factors} of the rollout `batch` [T, N, ...]."""
     perturbations = zero_perturbations(blocks, policy, value, params, batch)
     return kfac.fisher_factors(fisher_loss(policy, value, params, batch, key), perturbations, blocks)
+
+
+def part(params: dict, keys) -> dict:
+    """The subtree of `params` under the top-level `keys` (POLICY_PART or VALUE_PART)."""
+    return {key: params[key] for key in keys}
+
+
+def _apply_value(value, params, batch: SequenceBatch, perturbations=None):
+    """(values [T, N], the recorded inputs of the value network's layers)."""
+    with taps.recording(VALUE, perturbations) as record:
+        values = value.apply(params["value"], batch.obs)
+    return values, record.inputs
+
+
+def value_fisher_factors(blocks: kfac.Blocks, value, params, batch: SequenceBatch, key) -> dict:
+    """{value layer: kfac.Factors}: the value network's Gauss-Newton statistics alone, from the
+    squared distance to its own output plus unit Gaussian noise (as `fisher_loss`'s value term).
+    `params` holds at least "value"; `blocks` is the value network's plan (`kfac.restricted`)."""
+    shapes = jax.eval_shape(lambda p: _apply_value(value, p, batch)[1], params)
+    perturbations = kfac.zero_perturbations(blocks, params, shapes)
+
+    def loss(perturbations):
+        values, inputs = _apply_value(value, params, batch, perturbations)
+        noisy = jax.lax.stop_gradient(values + jax.random.normal(key, values.shape))
+        return jnp.square(values - noisy).mean(), inputs
+
+    return kfac.fisher_factors(loss, perturbations, blocks)

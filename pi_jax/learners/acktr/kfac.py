@@ -30,7 +30,7 @@ then momentum: `m = momentum * m + step`, update `-lr * m`.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from typing import Any, NamedTuple
 
 import jax
@@ -95,6 +95,17 @@ def blocks(
             owners[leaf] = block.layer
     plain = tuple(p for p in _leaf_paths(params) if p not in owners and p not in exact_diagonals)
     return Blocks(kronecker, exact_diagonals, plain)
+
+
+def restricted(plan: Blocks, roots: Collection[str]) -> Blocks:
+    """The part of `plan` for the leaves under the top-level keys `roots`: the plan of an
+    optimiser of that subtree alone (`{key: params[key] for key in roots}`)."""
+    inside = lambda path: path[0] in roots  # noqa: E731
+    return Blocks(
+        tuple(block for block in plan.kronecker if inside(block.layer)),
+        {leaf: value for leaf, value in plan.exact_diagonals.items() if inside(leaf)},
+        tuple(leaf for leaf in plan.plain if inside(leaf)),
+    )
 
 
 # ----------------------------------------------------------------------- statistics

@@ -100,7 +100,7 @@ class OnPolicyTrainer:
         )
         return TrainState(
             params=params,
-            opt_state=self.optimizer.init(params),
+            opt_state=self.init_opt_state(params),
             obs_stats=running_statistics.init_state(specs.Array((self.env.observation_size,), jnp.float32)),
             return_stats=running_statistics.init_state(specs.Array((), jnp.float32)),
             discounted_return=jnp.zeros((n,)),
@@ -110,6 +110,10 @@ class OnPolicyTrainer:
             key=key,
             update_count=jnp.zeros((), jnp.int32),
         )
+
+    def init_opt_state(self, params: dict):
+        """The optimiser state of the initial `params`."""
+        return self.optimizer.init(params)
 
     # --------------------------------------------------------------- pieces
     def normalize(self, obs_stats, obs: jax.Array) -> jax.Array:
