@@ -242,8 +242,10 @@ def test_the_separate_value_fit_is_the_value_networks_own_damped_natural_gradien
     np.testing.assert_allclose(factors[last].output_grads, [[4 * np.mean(noise**2)]], rtol=1e-5)
 
     start_state = trainer.value_optimizer.init(value_params)
-    fitted, state = trainer.fit_value(value_params, start_state, batch, fit_key)
+    fitted, state, first_grads = trainer.fit_value(value_params, start_state, batch, fit_key)
     grads = jax.grad(trainer.value_error, argnums=1)(batch, value_params)
+    for ours, theirs in zip(jax.tree.leaves(first_grads), jax.tree.leaves(grads)):  # compiled in the scan
+        np.testing.assert_allclose(ours, theirs, rtol=1e-5, atol=1e-5 * float(np.abs(theirs).max()))
     for block in trainer.value_plan.kronecker:
         expected = (
             -config.value_learning_rate

@@ -50,9 +50,22 @@ def _apply_both(policy, value, params, batch: SequenceBatch, perturbations=None)
     """(policy mean [T, N, A], values [T, N], the recorded inputs of every tapped layer)."""
     with taps.recording(POLICY, perturbations) as policy_record:
         _, mean = policy.apply(params["policy"], batch.carry, batch.obs, batch.starts)
-    with taps.recording(VALUE, perturbations) as value_record:
+    values, value_inputs = _apply_value(value, params, batch, perturbations)
+    return mean, values, policy_record.inputs | value_inputs
+
+
+def _apply_value(value, params, batch: SequenceBatch, perturbations=None):
+    """(values [T, N], the recorded inputs of the value network's layers)."""
+    with taps.recording(VALUE, perturbations) as record:
         values = value.apply(params["value"], batch.obs)
-    return mean, values, policy_record.inputs | value_record.inputs
+    return values, record.inputs
+
+
+def _value_fisher(values: jax.Array, key) -> jax.Array:
+    """Baselines' Gauss-Newton term of the value function: the mean of (V - stop(V + noise))^2,
+    unit Gaussian noise."""
+    noisy = jax.lax.stop_gradient(values + jax.random.normal(key, values.shape))
+    return jnp.square(values - noisy).mean()
 
 
 def recorded_shapes(policy, value, params, batch: SequenceBatch) -> dict:
@@ -83,9 +96,7 @@ def fisher_loss(policy, value, params, batch: SequenceBatch, key):
         dist = gaussian(mean, params["log_std"])
         sampled = jax.lax.stop_gradient(dist.sample(policy_key))
         policy_fisher = -dist.log_prob(sampled).sum(-1).mean()
-        noisy = jax.lax.stop_gradient(values + jax.random.normal(value_key, values.shape))
-        value_fisher = jnp.square(values - noisy).mean()
-        return policy_fisher + value_fisher, inputs
+        return policy_fisher + _value_fisher(values, value_key), inputs
 
     return loss
 
@@ -105,13 +116,6 @@ def part(params: dict, keys) -> dict:
     return {key: params[key] for key in keys}
 
 
-def _apply_value(value, params, batch: SequenceBatch, perturbations=None):
-    """(values [T, N], the recorded inputs of the value network's layers)."""
-    with taps.recording(VALUE, perturbations) as record:
-        values = value.apply(params["value"], batch.obs)
-    return values, record.inputs
-
-
 def value_fisher_factors(blocks: kfac.Blocks, value, params, batch: SequenceBatch, key) -> dict:
     """{value layer: kfac.Factors}: the value network's Gauss-Newton statistics alone, from the
     squared distance to its own output plus unit Gaussian noise (as `fisher_loss`'s value term).
@@ -121,7 +125,6 @@ def value_fisher_factors(blocks: kfac.Blocks, value, params, batch: SequenceBatc
 
     def loss(perturbations):
         values, inputs = _apply_value(value, params, batch, perturbations)
-        noisy = jax.lax.stop_gradient(values + jax.random.normal(key, values.shape))
-        return jnp.square(values - noisy).mean(), inputs
+        return _value_fisher(values, key), inputs
 
     return kfac.fisher_factors(loss, perturbations, blocks)

@@ -151,8 +151,8 @@ class ACKTRTrainer(OnPolicyTrainer):
         opt_state = policy_opt_state
         if self.separate:
             start = curvature.part(params, curvature.VALUE_PART)
-            grads = {**grads, **jax.grad(self.value_error, argnums=1)(data, start)}  # as the fit's first step
-            value_params, value_opt_state = self.fit_value(start, state.opt_state.value, data, value_key)
+            value_params, value_opt_state, value_grads = self.fit_value(start, state.opt_state.value, data, value_key)
+            grads = {**grads, **value_grads}  # reported: the gradient at the fit's first step
             params = {**params, **value_params}
             opt_state = SeparateOptState(policy_opt_state, value_opt_state)
         metrics = {
@@ -176,17 +176,18 @@ class ACKTRTrainer(OnPolicyTrainer):
     def fit_value(self, value_params: dict, opt_state: kfac.KFACState, data: SequenceBatch, key: jax.Array):
         """`value_fit_steps` K-FAC steps of the value network {"value": ...} on `value_error`, each
         with the statistics at its current weights (acktr_cont.py's `NeuralNetValueFunction.fit`).
-        Returns (the fitted {"value": ...}, the value optimiser's state)."""
+        Returns (the fitted {"value": ...}, the value optimiser's state, the gradient of the first step)."""
 
         def step(carry, step_key):
             value_params, opt_state = carry
             grads = jax.grad(self.value_error, argnums=1)(data, value_params)
             factors = curvature.value_fisher_factors(self.value_plan, self.value, value_params, data, step_key)
             updates, opt_state = self.value_optimizer.update(grads, opt_state, value_params, factors=factors)
-            return (optax.apply_updates(value_params, updates), opt_state), None
+            return (optax.apply_updates(value_params, updates), opt_state), grads
 
         keys = jax.random.split(key, self.config.value_fit_steps)
-        return jax.lax.scan(step, (value_params, opt_state), keys)[0]
+        (value_params, opt_state), grads = jax.lax.scan(step, (value_params, opt_state), keys)
+        return value_params, opt_state, jax.tree.map(lambda g: g[0], grads)
 
 
 class SeparateOptState(NamedTuple):
