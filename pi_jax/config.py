@@ -183,6 +183,13 @@ class Config:
     entropy_coef: float = 0.0
     value_coef: float = 0.5
     max_grad_norm: float = 0.5
+    target_kl: float | None = None
+    """PPO: if set, an update takes no more gradient steps from the first minibatch whose KL from the
+    rollout's policy (`approx_kl`, measured before the step) exceeds 1.5 x this, as Stable-Baselines3's
+    `target_kl`. A protocol setting: it applies to every policy alike. None: every step is taken."""
+    lstm_learning_rate_scale: float = 1.0
+    """PPO: the step size of the recurrent branch (the LSTM with its head, in `pi` and `lstm`) as a
+    multiple of learning_rate. Part of the PI policy: a policy without that branch is unaffected."""
     normalize_advantages: bool = True
     """Standardise advantages per minibatch."""
     normalize_observations: bool = True
@@ -463,6 +470,15 @@ def validated(config: Config) -> Config:
     _check(0 <= c.gae_lambda <= 1, f"gae_lambda must be in [0, 1], got {c.gae_lambda}")
     _check(c.clip_epsilon > 0, f"clip_epsilon must be positive, got {c.clip_epsilon}")
     _check(c.max_grad_norm > 0, f"max_grad_norm must be positive, got {c.max_grad_norm}")
+    if c.target_kl is not None:
+        _check(c.target_kl > 0, f"target_kl must be positive (or null), got {c.target_kl}")
+        _check(c.algorithm == "ppo", "target_kl stops PPO's epochs early; it needs algorithm: ppo")
+    scale = c.lstm_learning_rate_scale
+    _check(scale > 0, f"lstm_learning_rate_scale must be positive, got {scale}")
+    _check(
+        scale == 1.0 or c.algorithm == "ppo",
+        "lstm_learning_rate_scale scales PPO's Adam step for the LSTM branch; it needs algorithm: ppo",
+    )
     _check(0 <= c.kfac_momentum < 1, f"kfac_momentum must be in [0, 1), got {c.kfac_momentum}")
     _check(c.kfac_kl_clip > 0, f"kfac_kl_clip must be positive, got {c.kfac_kl_clip}")
     _check(c.kfac_damping > 0, f"kfac_damping must be positive, got {c.kfac_damping}")

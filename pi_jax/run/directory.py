@@ -34,6 +34,7 @@ DIAGNOSTIC_COLUMNS = (
     *(f"action_change_{branch}" for branch in ("linear", "nonlinear", "lstm")),
     "final_kl",
     "kl_past_target",
+    "steps_taken",
 )
 """What each update did, branch by branch (pi_jax.learners.onpolicy.diagnostics.COLUMNS, named here
 too so that reading a run directory needs no jax)."""

@@ -165,6 +165,7 @@ class ACKTRTrainer(OnPolicyTrainer):
             **group_norms(grads, "grad_norm"),
             **update_diagnostics(state.params, params, data, self.policy.apply),
             "kl_past_target": jnp.float32(0.0),  # its one step starts from the rollout's policy: KL 0
+            "steps_taken": jnp.float32(1.0),
         }
         new_state = state.replace(params=params, opt_state=opt_state, update_count=state.update_count + 1)
         return new_state, metrics

@@ -1,8 +1,8 @@
 """What one update did to a summed policy, branch by branch: the diagnostics columns of metrics.csv.
 
-The parameters fall into GROUPS: the policy's branches (`linear`; `nonlinear`, which is also
-MLP's one branch and SCN's nonlinear one; `lstm`, the recurrent branch with its head), the
-`value` network and `log_std`. Per update, for each seed:
+The parameters fall into the GROUPS of pi_jax.learners.onpolicy.param_groups: the policy's
+branches (`linear`, `nonlinear`, `lstm`), the `value` network and `log_std`. Per update, for each
+seed:
 
     grad_norm_<group>       ||g|| of the group's part of the loss gradient (before clipping),
                             mean over the update's gradient steps
@@ -14,6 +14,8 @@ MLP's one branch and SCN's nonlinear one; `lstm`, the recurrent branch with its 
                             over its minibatch steps, each measured before the step)
     kl_past_target          the fraction of gradient steps taken when the minibatch's KL already
                             exceeded KL_TARGET (a common PPO target, e.g. Stable-Baselines3's)
+    steps_taken             the fraction of the update's gradient steps taken (PPO with
+                            `target_kl` stops early; 1 otherwise)
 
 A group that the policy lacks is NaN (an empty cell in metrics.csv).
 """
@@ -24,21 +26,11 @@ import jax
 import jax.numpy as jnp
 
 from pi_jax.learners.onpolicy.gaussian import gaussian
+from pi_jax.learners.onpolicy.param_groups import BRANCH_GROUPS, GROUPS, split_groups
 from pi_jax.learners.onpolicy.rollout import SequenceBatch
 
-GROUPS = ("linear", "nonlinear", "lstm", "value", "log_std")
-BRANCH_GROUPS = {
-    "linear": "linear",
-    "nonlinear": "nonlinear",
-    "mlp": "nonlinear",
-    "scn_nonlinear": "nonlinear",
-    "lstm": "lstm",
-}
-"""The group of each policy branch (pi_jax.models.networks.BranchPolicy's names)."""
 ACTION_GROUPS = ("linear", "nonlinear", "lstm")
 KL_TARGET = 0.02
-BRANCH_PREFIX = "branch_modules_"
-"""How flax names a BranchPolicy's branch in its parameters."""
 
 COLUMNS = (
     *(f"grad_norm_{group}" for group in GROUPS),
@@ -46,6 +38,7 @@ COLUMNS = (
     *(f"action_change_{group}" for group in ACTION_GROUPS),
     "final_kl",
     "kl_past_target",
+    "steps_taken",
 )
 
 
@@ -59,11 +52,7 @@ def _norm(trees: list) -> jax.Array:
 def group_norms(tree: dict, name: str) -> dict[str, jax.Array]:
     """{`name`_<group>: L2 norm} of a tree shaped like the params ({"policy", "log_std", "value"}):
     gradients, or parameter changes."""
-    parts: dict[str, list] = {group: [] for group in GROUPS}
-    for module, subtree in tree["policy"]["params"].items():
-        parts[BRANCH_GROUPS[module.removeprefix(BRANCH_PREFIX)]].append(subtree)
-    parts["value"].append(tree["value"])
-    parts["log_std"].append(tree["log_std"])
+    parts = split_groups(tree)
     return {f"{name}_{group}": _norm(trees) for group, trees in parts.items()}
 
 
