@@ -33,11 +33,14 @@ lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
-# The results: the reports of the committed runs (docs/table1, docs/acktr, docs/ablations), their
-# tables copied into the generated blocks of README.md (Table 1 and its aggregate) and of
-# docs/results.md (every campaign); tests/test_generated_blocks.py checks them.
+# The results: the reports of the committed runs (docs/gym, docs/table1, docs/acktr, docs/ablations),
+# their tables copied into the generated blocks of README.md (Table 1 on both sets of tasks) and of
+# docs/results.md (every campaign); tests/test_generated_blocks.py checks them. A Gymnasium cell
+# counts once it is evaluated (its eval.json is written last).
 ABLATIONS = $(wildcard results/ablations/*)
+GYM = $(patsubst %/eval.json,%,$(wildcard results/gym/*/eval.json))
 results: setup
+	$(if $(GYM),$(BIN)/python -m pi_jax.report $(GYM) --paper --out docs/gym --readme README.md --readme docs/results.md)
 	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme README.md --readme docs/results.md
 	$(BIN)/python -m pi_jax.report results/table1/brax-hopper-pi results/table1/brax-hopper-mlp results/acktr/* \
 		--out docs/acktr --readme docs/results.md

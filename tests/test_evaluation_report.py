@@ -6,8 +6,9 @@ from types import SimpleNamespace
 from pi_jax.analysis.evaluation_report import write_evaluation
 
 
-def evaluated_run(tmp_path, name, policy, branches, deterministic=True):
-    """A run directory holding only an eval.json of the given {branch: (mean, std)}."""
+def evaluated_run(tmp_path, name, policy, branches, deterministic=True, gymnasium=None):
+    """A run directory holding only an eval.json of the given {branch: (mean, std)} (and the
+    Gymnasium evaluation's (mean, std))."""
     run_dir = tmp_path / name
     run_dir.mkdir()
     report = {
@@ -15,6 +16,8 @@ def evaluated_run(tmp_path, name, policy, branches, deterministic=True):
         "deterministic": deterministic,
         "branches": {b: {"mean": m, "std": s, "per_seed": {}} for b, (m, s) in branches.items()},
     }
+    if gymnasium is not None:
+        report["gymnasium"] = {"mean": gymnasium[0], "std": gymnasium[1], "per_seed": {}}
     (run_dir / "eval.json").write_text(json.dumps(report))
     return SimpleNamespace(run_dir=run_dir, env="hopper", policy=policy)
 
@@ -36,3 +39,14 @@ def test_branches_of_a_trained_pi_sit_beside_the_policies_trained_alone(tmp_path
 def test_no_evaluation_no_file(tmp_path):
     runs = [SimpleNamespace(run_dir=tmp_path / "x", env="hopper", policy="pi")]
     assert write_evaluation(runs, tmp_path) is None and not (tmp_path / "evaluation.md").exists()
+
+
+def test_a_policy_evaluated_in_gymnasium_shows_what_it_keeps_there(tmp_path):
+    runs = [
+        evaluated_run(tmp_path, "pi", "pi", {"all": (1957.0, 1039.0)}, gymnasium=(2407.69, 853.11)),
+        evaluated_run(tmp_path, "mlp", "mlp", {"all": (1764.1, 888.8)}),
+    ]
+    lines = write_evaluation(runs, tmp_path).read_text().splitlines()
+    assert "In Gymnasium itself" in lines[7]
+    assert lines[9] == "| task | policy | MJX | Gymnasium (C MuJoCo) | kept |"
+    assert lines[11:] == ["| hopper | pi | 1957.0 ± 1039.0 | 2407.7 ± 853.1 | 123% |"]

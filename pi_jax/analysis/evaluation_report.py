@@ -4,6 +4,8 @@
 This is the paper's branch ablation in one table: a row of a trained PI policy gives its
 linear branch acting alone in the "linear branch alone" column, and the row of a `linear`
 policy trained on its own gives that policy in the "whole policy" column, so the two compare.
+Runs evaluated in Gymnasium too (`--gymnasium`) get a second table: the whole policy in MJX, in
+Gymnasium itself (C MuJoCo), and the share of its MJX return it keeps there.
 """
 
 from __future__ import annotations
@@ -41,6 +43,28 @@ def evaluation_rows(evaluated: Sequence[tuple[Any, dict[str, Any]]]) -> tuple[li
     return header, rows
 
 
+def _mean_std(result: dict[str, Any]) -> str:
+    return f"{result['mean']:.1f} ± {result['std']:.1f}"
+
+
+def transfer_rows(evaluated: Sequence[tuple[Any, dict[str, Any]]]) -> tuple[list[str], list[list[str]]]:
+    """(header, rows) of the (run, eval.json) pairs evaluated in Gymnasium: the whole policy's
+    return in MJX and in Gymnasium (mean ± std over seeds) and the second over the first."""
+    header = ["task", "policy", "MJX", "Gymnasium (C MuJoCo)", "kept"]
+    rows = [
+        [
+            run.env,
+            run.policy,
+            _mean_std(e["branches"]["all"]),
+            _mean_std(e["gymnasium"]),
+            f"{100 * e['gymnasium']['mean'] / e['branches']['all']['mean']:.0f}%",
+        ]
+        for run, e in evaluated
+        if "gymnasium" in e
+    ]
+    return header, rows
+
+
 def write_evaluation(runs: Sequence[Any], out_dir: pathlib.Path) -> pathlib.Path | None:
     """Writes out_dir/evaluation.md where any run has an eval.json; returns its path, else None.
     `runs`: the report's RunCurves, in table order."""
@@ -49,10 +73,17 @@ def write_evaluation(runs: Sequence[Any], out_dir: pathlib.Path) -> pathlib.Path
         return None
     header, rows = evaluation_rows(evaluated)
     lines = table_lines(header, rows)
+    transfer_header, transfers = transfer_rows(evaluated)
+    transfer = (
+        "\n\nIn Gymnasium itself, the same saved policies (`python -m pi_jax.evaluate RUN_DIR --gymnasium`):\n\n"
+        + "\n".join(table_lines(transfer_header, transfers))
+        if transfers
+        else ""
+    )
     actions = " and ".join(sorted({"deterministic" if e["deterministic"] else "stochastic" for _, e in evaluated}))
     path = out_dir / "evaluation.md"
     path.write_text(
         "\n".join(lines) + f"\n\nReturn of full episodes of the saved policy ({actions} actions), mean ± std "
-        "over seeds of each seed's mean (`python -m pi_jax.evaluate RUN_DIR --branch all`).\n"
+        "over seeds of each seed's mean (`python -m pi_jax.evaluate RUN_DIR --branch all`)." + transfer + "\n"
     )
     return path
