@@ -1,7 +1,7 @@
 """Learning curves and a Table-1 report from run directories.
 
     python -m pi_jax.report RUN_DIR [RUN_DIR ...] [--out DIR] [--paper] [--smooth STEPS] [--band std|iqm]
-                            [--readme FILE ...]
+                            [--updates FIRST-LAST] [--readme FILE ...]
 
 writes DIR/learning_curves.png (one panel per env, one colour per policy: each seed's
 curve smoothed, then the mean over seeds as a line and +- one standard deviation over
@@ -10,7 +10,9 @@ DIR/table1.md and DIR/table1.csv (rows: tasks; columns: average and final reward
 per policy, mean +- std over seeds), DIR/aggregate.md and DIR/aggregate.png (normalised
 scores across tasks: IQM, mean and P(PI > rival) with stratified-bootstrap CIs;
 pi_jax.analysis.aggregate_report), DIR/evaluation.md where runs have an eval.json (each run's
-evaluation, branch by branch; pi_jax.analysis.evaluation_report), and prints the tables and any notes.
+evaluation, branch by branch; pi_jax.analysis.evaluation_report), DIR/updates.md (how large the
+updates of FIRST-LAST were, default 200-600: KL, clipping, each branch's update; pi_jax.analysis.update_sizes),
+and prints the tables and any notes.
 `--paper` adds the paper's Table-1 value after each of ours (pi_jax/data/paper_table1.csv:
 a column of its own in the CSV, in parentheses in the markdown)
 and counts, metric by metric, the tasks on which PI beats SCN and MLP in both.
@@ -34,6 +36,7 @@ from pi_jax.analysis import generated_blocks
 from pi_jax.analysis.curves import BANDS
 from pi_jax.analysis.report import write_report
 from pi_jax.analysis.tables import markdown_table
+from pi_jax.analysis.update_sizes import WINDOW, parse_window
 from pi_jax.config import ConfigError, step_count
 from pi_jax.errors import UserError, exit_with_error
 
@@ -62,15 +65,24 @@ def main(argv: list[str] | None = None) -> int:
         default="std",
         help="curves: mean with a +-1 std band over seeds (default), or IQM with its 95%% bootstrap CI",
     )
+    parser.add_argument(
+        "--updates",
+        metavar="FIRST-LAST",
+        default="-".join(map(str, WINDOW)),
+        help="updates.md: the updates to average (default: %(default)s)",
+    )
     args = parser.parse_args(argv)
     try:
+        update_window = parse_window(args.updates)
         smooth = None if args.smooth is None else float(step_count(args.smooth, "--smooth"))
         if smooth is not None and smooth < 0:
             raise ConfigError(f"--smooth must be 0 or more env steps, got {args.smooth!r}")
         for document in args.readme:
             if not pathlib.Path(document).is_file():
                 raise UserError(f"--readme: no such file: {document}")
-        result = write_report(args.run_dirs, args.out, paper=args.paper, smooth=smooth, band=args.band)
+        result = write_report(
+            args.run_dirs, args.out, paper=args.paper, smooth=smooth, band=args.band, update_window=update_window
+        )
         tables = {result["markdown"]} | ({pathlib.Path(args.out) / "aggregate.md"} if result["aggregates"] else set())
         tables |= {result["evaluation"]} if result["evaluation"] else set()
         refreshed = {document: generated_blocks.refresh(document, tables) for document in args.readme}

@@ -7,7 +7,8 @@ import pytest
 from conftest import ROOT
 
 from pi_jax.analysis.runs import load_run
-from pi_jax.analysis.update_sizes import updates_table, window_means
+from pi_jax.analysis.update_sizes import parse_window, updates_table, window_means
+from pi_jax.config import ConfigError
 
 
 def test_window_means_average_every_seed_inside_the_window_and_skip_empty_cells():
@@ -31,3 +32,13 @@ def test_the_committed_campaign_shows_pis_updates_several_times_larger_in_kl():
         "| brax-walker2d | scn | 0.0273 | 0.333 |",
         "| brax-walker2d | mlp | 0.0261 | 0.323 |",
     ]
+
+
+def test_the_window_is_the_users_and_a_bad_one_is_a_one_line_error():
+    assert parse_window("75-100") == (75, 100)
+    for text in ("100-75", "0-10", "75", "a-b", "-5-10"):
+        with pytest.raises(ConfigError, match="--updates expects FIRST-LAST"):
+            parse_window(text)
+    cell = load_run(ROOT / "results" / "table1" / "brax-walker2d-pi")
+    assert "Means over updates 1-20 " in updates_table([cell], (1, 20))
+    assert updates_table([cell], (2000, 3000)) is None  # the run never got there

@@ -17,7 +17,7 @@ from pi_jax.analysis.peers import peers_table
 from pi_jax.analysis.random_scores import RANDOM_SCORES
 from pi_jax.analysis.runs import in_table_order, load_run, policy_order, version_notes, with_variant_labels
 from pi_jax.analysis.tables import markdown_table, paper_table, table_rows
-from pi_jax.analysis.update_sizes import updates_table
+from pi_jax.analysis.update_sizes import WINDOW, updates_table
 
 
 def write_report(
@@ -27,6 +27,7 @@ def write_report(
     smooth: float | None = None,
     band: str = "std",
     random_scores: str | pathlib.Path = RANDOM_SCORES,
+    update_window: tuple[int, int] = WINDOW,
 ) -> dict[str, Any]:
     """Writes learning_curves.png, table1.md, table1.csv and (where the runs allow, see
     pi_jax.analysis.aggregate_report) aggregate.md and aggregate.png, evaluation.md (where a run has
@@ -35,7 +36,8 @@ def write_report(
     aggregates and notes (`claims`: PI against SCN and MLP, task by task, beside the paper's
     with `paper`; `peers`: with `paper`, the Gymnasium tasks at 1M steps beside published PPO).
     `smooth`: the curves' smoothing window in env steps (None: `default_window`;
-    0: raw); `band`: one of BANDS; `random_scores`: the CSV of untrained-policy returns."""
+    0: raw); `band`: one of BANDS; `random_scores`: the CSV of untrained-policy returns;
+    `update_window`: the updates (first, last) that updates.md averages."""
     runs = in_table_order(with_variant_labels([load_run(d) for d in run_dirs]))
     notes = [n for r in runs for n in r.notes] + version_notes(runs)
     for env in dict.fromkeys(r.env for r in runs):
@@ -57,7 +59,7 @@ def write_report(
     )
     with open(out_dir / "table1.csv", "w", newline="") as f:
         csv.writer(f).writerows([table.header, *table.rows])
-    updates = updates_table(runs)
+    updates = updates_table(runs, update_window)
     if updates:
         (out_dir / "updates.md").write_text(updates)
     window = plot_learning_curves(runs, out_dir / "learning_curves.png", smooth, band)

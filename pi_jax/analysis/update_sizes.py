@@ -15,15 +15,17 @@ import numpy as np
 
 from pi_jax.analysis.markdown import table_lines
 from pi_jax.analysis.runs import RunCurves
+from pi_jax.config import ConfigError
 from pi_jax.run.directory import read_metrics
 
 WINDOW = (200, 600)
-"""Updates first..last (inclusive) averaged: issue 28's window, of the paper preset's 977."""
+"""Updates first..last (inclusive) averaged by default: issue 28's window, of the paper preset's 977."""
 COLUMNS = (
     "approx_kl",
     "final_kl",
     "clip_fraction",
     "kl_past_target",
+    "steps_taken",
     "update_norm_linear",
     "update_norm_nonlinear",
     "update_norm_lstm",
@@ -69,3 +71,11 @@ def updates_table(runs: Sequence[RunCurves], window: tuple[int, int] = WINDOW) -
         "on the whole rollout after the update; `kl_past_target` the share of steps taken past a KL of 0.02 "
         "(docs/stability.md). A dash: the run did not log it, or its policy has no such branch.\n"
     )
+
+
+def parse_window(text: str) -> tuple[int, int]:
+    """ "FIRST-LAST" (e.g. "75-100") as (first, last); ConfigError unless 1 <= first <= last."""
+    first, dash, last = text.partition("-")
+    if not (dash and first.isdigit() and last.isdigit() and 1 <= int(first) <= int(last)):
+        raise ConfigError(f"--updates expects FIRST-LAST with 1 <= FIRST <= LAST, e.g. 200-600; got {text!r}")
+    return int(first), int(last)
