@@ -33,17 +33,21 @@ lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
-# The results: the reports of the committed runs (docs/gym, docs/table1, docs/acktr, docs/ablations),
+# The results: the reports of the committed runs (docs/gym, docs/table1, docs/acktr, docs/ablations,
+# docs/diagnosis: issue 28's short runs, compared over their updates 75-100),
 # their tables copied into the generated blocks of README.md (Table 1 on both sets of tasks) and of
 # docs/results.md (every campaign); tests/test_generated_blocks.py checks them. A Gymnasium cell
 # counts once it is evaluated (its eval.json is written last).
 ABLATIONS = $(wildcard results/ablations/*)
+DIAGNOSIS = $(wildcard results/diagnosis/*)
 GYM = $(patsubst %/eval.json,%,$(wildcard results/gym/*/eval.json))
 results: setup
 	$(if $(GYM),$(BIN)/python -m pi_jax.report $(GYM) --paper --out docs/gym --readme README.md --readme docs/results.md)
 	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme README.md --readme docs/results.md
 	$(BIN)/python -m pi_jax.report results/table1/brax-hopper-pi results/table1/brax-hopper-mlp results/acktr/* \
 		--out docs/acktr --readme docs/results.md
+	$(foreach d,$(DIAGNOSIS),$(BIN)/python -m pi_jax.report $(d)/* --updates 75-100 --out docs/diagnosis/$(notdir $(d)) \
+		--readme docs/stability.md;)
 	$(if $(ABLATIONS),$(BIN)/python -m pi_jax.report results/table1/brax-hopper-pi results/table1/brax-walker2d-pi $(ABLATIONS) \
 		--out docs/ablations --readme docs/results.md)
 

@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
             args.run_dirs, args.out, paper=args.paper, smooth=smooth, band=args.band, update_window=update_window
         )
         tables = {result["markdown"]} | ({pathlib.Path(args.out) / "aggregate.md"} if result["aggregates"] else set())
-        tables |= {result["evaluation"]} if result["evaluation"] else set()
+        tables |= {result[name] for name in ("evaluation", "updates") if result[name]}
         refreshed = {document: generated_blocks.refresh(document, tables) for document in args.readme}
     except UserError as error:
         exit_with_error(parser, error)

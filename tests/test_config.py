@@ -79,3 +79,9 @@ def test_a_saved_run_from_before_gymnasiums_tasks_reads_as_brax(tmp_path):
     (tmp_path / "config.yaml").write_text("env: walker2d\npolicy: mlp\n")
     assert config_lib.load_saved(tmp_path / "config.yaml").env == "brax-walker2d"
     assert config_lib.load(tmp_path / "config.yaml").env == "Walker2d-v5"  # a preset: today's meaning
+
+
+def test_the_balanced_preset_is_the_papers_but_for_the_pi_policys_lstm_step():
+    paper, balanced = config_lib.load("paper"), config_lib.load("balanced")
+    assert balanced.lstm_learning_rate_scale == 0.3
+    assert balanced.replace(lstm_learning_rate_scale=1.0) == paper

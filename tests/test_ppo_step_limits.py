@@ -80,6 +80,8 @@ def test_the_lstm_step_scale_scales_the_lstm_branch_alone(rollout, policy):
     scaled_step, _ = scaled.optimizer.update(grads, scaled.optimizer.init(params), params)
     mask = group_mask(params, "lstm")
     assert any(jax.tree.leaves(mask)) == (policy == "pi")
+    if policy == "mlp":  # no branch to scale: plain Adam, its state too
+        assert jax.tree.structure(scaled.optimizer.init(params)) == jax.tree.structure(plain.optimizer.init(params))
     for is_lstm, a, b in zip(jax.tree.leaves(mask), jax.tree.leaves(plain_step), jax.tree.leaves(scaled_step)):
         if is_lstm:
             np.testing.assert_allclose(b, 0.25 * a, rtol=1e-6)

@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from pi_jax.config import Config
+from pi_jax.config import POLICY_BRANCHES, Config
 from pi_jax.learners.onpolicy.diagnostics import KL_TARGET, group_norms, update_diagnostics
 from pi_jax.learners.onpolicy.param_groups import group_mask
 from pi_jax.learners.onpolicy.rollout import SequenceBatch
@@ -102,8 +102,9 @@ def sequences(data: SequenceBatch, envs: jax.Array) -> SequenceBatch:
 
 
 def _branch_step_scales(config: Config) -> list[optax.GradientTransformation]:
-    """The transformations after Adam that scale one branch's step: none, or the LSTM branch's by
-    `lstm_learning_rate_scale` (left out at 1, so that the optimiser state is Adam's alone)."""
-    if config.lstm_learning_rate_scale == 1.0:
+    """The transformations after Adam that scale one branch's step: the LSTM branch's by
+    `lstm_learning_rate_scale`, or none at a scale of 1 or for a policy without that branch (whose
+    program and optimiser state are then exactly those of plain Adam)."""
+    if config.lstm_learning_rate_scale == 1.0 or "lstm" not in POLICY_BRANCHES[config.policy]:
         return []
     return [optax.masked(optax.scale(config.lstm_learning_rate_scale), lambda params: group_mask(params, "lstm"))]
