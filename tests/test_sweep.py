@@ -86,10 +86,14 @@ def test_the_shipped_sweeps_are_the_papers_table_and_ablations():
     assert [c.name for c in table[:3]] == ["brax-hopper-pi", "brax-hopper-scn", "brax-hopper-mlp"]
     assert {c.config.env for c in table} == {f"brax-{t}" for t in config_lib.PAPER_TASKS}
     assert len(table) == 21
-    gym = load_sweep("gym").cells  # the paper's main tasks as Gymnasium defines them
+    gym = load_sweep("gym").cells  # the same table on the paper's tasks as Gymnasium defines them
     assert [c.name for c in gym[:3]] == ["Hopper-v5-pi", "Hopper-v5-scn", "Hopper-v5-mlp"]
     assert gym[0].evaluate_args()[1:] == ["--gymnasium"] and table[0].evaluate_args()[1:] == []
-    assert {c.config.env for c in gym} == {"Hopper-v5", "Walker2d-v5", "HalfCheetah-v5"} and len(gym) == 9
+    assert {c.config.env for c in gym} == set(config_lib.GYMNASIUM_TASKS) and len(gym) == 21
+    assert {c.config.env for c in gym[:9]} == {"Hopper-v5", "Walker2d-v5", "HalfCheetah-v5"}  # the main ones first
+    balanced = load_sweep("balanced").cells  # PI (and its LSTM alone) again, under the balanced preset
+    assert {(c.config.policy, c.config.lstm_learning_rate_scale) for c in balanced} == {("pi", 0.3), ("lstm", 0.3)}
+    assert len(balanced) == 9 and {c.config.env for c in balanced} == set(config_lib.GYMNASIUM_TASKS)
     paper = config_lib.load("paper")
     for cell in table:
         assert cell.config.seeds == 5 and cell.config.total_steps == 2_000_000
