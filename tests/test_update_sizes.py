@@ -26,11 +26,11 @@ def test_window_means_average_every_seed_inside_the_window_and_skip_empty_cells(
 def test_the_committed_campaign_shows_pis_updates_several_times_larger_in_kl():
     cells = [load_run(ROOT / "results" / "table1" / f"brax-walker2d-{p}") for p in ("pi", "scn", "mlp")]
     lines = updates_table(cells).splitlines()
-    assert lines[0] == "| task | policy | approx_kl | clip_fraction |"  # logged before the diagnostics
-    assert lines[2:5] == [
-        "| brax-walker2d | pi | 0.182 | 0.643 |",
-        "| brax-walker2d | scn | 0.0273 | 0.333 |",
-        "| brax-walker2d | mlp | 0.0261 | 0.323 |",
+    assert lines[0] == "| task | policy | approx_kl | clip_fraction | final reward |"  # logged before the diagnostics
+    assert lines[2:5] == [  # the final rewards are Table 1's
+        "| brax-walker2d | pi | 0.182 | 0.643 | 2050.3 ± 685.0 |",
+        "| brax-walker2d | scn | 0.0273 | 0.333 | 3392.9 ± 898.3 |",
+        "| brax-walker2d | mlp | 0.0261 | 0.323 | 2679.1 ± 717.5 |",
     ]
 
 

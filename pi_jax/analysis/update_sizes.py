@@ -59,18 +59,26 @@ def updates_table(runs: Sequence[RunCurves], window: tuple[int, int] = WINDOW) -
     if not means:
         return None
     shown = [c for c in COLUMNS if any(not math.isnan(m[c]) for m in means.values())]
+    finals = {(run.env, run.policy): final_reward_text(run) for run in runs}
     rows = [
-        [env, policy, *("–" if math.isnan(m[c]) else f"{m[c]:.3g}" for c in shown)]
+        [env, policy, *("–" if math.isnan(m[c]) else f"{m[c]:.3g}" for c in shown), finals[(env, policy)]]
         for (env, policy), m in means.items()
     ]
     first, last = window
     return (
-        "\n".join(table_lines(["task", "policy", *shown], rows))
+        "\n".join(table_lines(["task", "policy", *shown, "final reward"], rows))
         + f"\n\nMeans over updates {first}-{last} and every seed (metrics.csv; pi_jax/analysis/update_sizes.py). "
         "`approx_kl` is PPO's mean over its minibatch steps, each measured before the step; `final_kl` the KL "
         "on the whole rollout after the update; `kl_past_target` the share of steps taken past a KL of 0.02 "
-        "(docs/stability.md). A dash: the run did not log it, or its policy has no such branch.\n"
+        "(docs/stability.md); `final reward` where the run ended (summary.json, mean ± std over seeds). A dash: "
+        "the run did not log it, or its policy has no such branch.\n"
     )
+
+
+def final_reward_text(run: RunCurves) -> str:
+    """The run's final reward, mean ± std over its seeds ("–" before it has one)."""
+    finals = [v for v in run.final_reward.values() if not math.isnan(v)]
+    return f"{np.mean(finals):.1f} ± {np.std(finals):.1f}" if finals else "–"
 
 
 def parse_window(text: str) -> tuple[int, int]:
