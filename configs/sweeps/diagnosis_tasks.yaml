@@ -10,5 +10,7 @@ seeds: 3
 steps: 204800
 set: {anneal_learning_rate: false}
 grid:
-  - {env: [HalfCheetah-v5, Ant-v5], policy: [pi, mlp]}
-  - {env: [HalfCheetah-v5, Ant-v5], policy: [pi], lstm_learning_rate_scale: [0.3]}
+  - {env: [HalfCheetah-v5], policy: [pi, mlp]}
+  - {env: [HalfCheetah-v5], policy: [pi], lstm_learning_rate_scale: [0.3]}
+  - {env: [Ant-v5], policy: [pi, mlp]}
+  - {env: [Ant-v5], policy: [pi], lstm_learning_rate_scale: [0.3]}
