@@ -12,5 +12,6 @@ set: {anneal_learning_rate: false}
 grid:
   - {env: [HalfCheetah-v5], policy: [pi, mlp]}
   - {env: [HalfCheetah-v5], policy: [pi], lstm_learning_rate_scale: [0.3]}
-  - {env: [Ant-v5], policy: [pi, mlp]}
+  - {env: [Ant-v5], policy: [pi]}
   - {env: [Ant-v5], policy: [pi], lstm_learning_rate_scale: [0.3]}
+  - {env: [Ant-v5], policy: [mlp]}
