@@ -35,10 +35,7 @@ def evaluation_rows(evaluated: Sequence[tuple[Any, dict[str, Any]]]) -> tuple[li
     header = ["task", "policy", *(BRANCH_COLUMNS[b] for b in branches), "episodes per seed"]
     rows = []
     for run, e in evaluated:
-        cells = [
-            f"{e['branches'][b]['mean']:.1f} ± {e['branches'][b]['std']:.1f}" if b in e["branches"] else ""
-            for b in branches
-        ]
+        cells = [_mean_std(e["branches"][b]) if b in e["branches"] else "" for b in branches]
         rows.append([run.env, run.policy, *cells, str(e["episodes_per_seed"])])
     return header, rows
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from pi_jax.analysis.markdown import table_lines
 from pi_jax.analysis.runs import RunCurves
+from pi_jax.analysis.tables import mean_and_std
 from pi_jax.config import ConfigError
 from pi_jax.run.directory import read_metrics
 
@@ -77,8 +78,8 @@ def updates_table(runs: Sequence[RunCurves], window: tuple[int, int] = WINDOW) -
 
 def final_reward_text(run: RunCurves) -> str:
     """The run's final reward, mean ± std over its seeds ("–" before it has one)."""
-    finals = [v for v in run.final_reward.values() if not math.isnan(v)]
-    return f"{np.mean(finals):.1f} ± {np.std(finals):.1f}" if finals else "–"
+    mean, std, count = mean_and_std(list(run.final_reward.values()))
+    return f"{mean:.1f} ± {std:.1f}" if count else "–"
 
 
 def parse_window(text: str) -> tuple[int, int]:
