@@ -7,6 +7,8 @@ key other than env and policy is named) holds exactly what `python train.py` wri
 config, then `eval.json` from `python -m pi_jax.evaluate`. The same command again skips completed cells,
 continues interrupted ones from their latest checkpoint, restarts nothing that finished, and
 refuses (exit 2, before anything runs) a cell whose directory holds a run of another config.
+`--cells PATTERN ...` takes only the cells whose names match (shell-style: `'Walker2d-v5-*'`),
+to run, order or inspect part of a sweep.
 
 Cells are submitit jobs. `--executor local` (the default) runs them as subprocesses of this
 machine, `--parallel` at a time (default 1: one run already uses every core of a CPU).
@@ -34,7 +36,7 @@ from pi_jax.config import ConfigError
 from pi_jax.errors import UserError, exit_with_error
 from pi_jax.jobs.cell_job import CellJob, commands, shown
 from pi_jax.jobs.executors import make_executor, run_local
-from pi_jax.jobs.grid import load_sweep, steps_per_seed
+from pi_jax.jobs.grid import load_sweep, select_cells, steps_per_seed
 from pi_jax.jobs.status import cell_status, check_config, planned, status_table
 from pi_jax.run.supervisor import MAX_STALLS, STALL_MINUTES, check_limits
 from pi_jax.run.watchdog import STALL_FACTOR
@@ -47,6 +49,13 @@ def build_parser() -> argparse.ArgumentParser:
     mode.add_argument("--status", action="store_true", help="print each cell's state and stop")
     mode.add_argument("--dry-run", action="store_true", help="print what would run and stop")
     parser.add_argument("--out", help="folder of the cells (default: the sweep file's 'out')")
+    parser.add_argument(
+        "--cells",
+        nargs="+",
+        metavar="PATTERN",
+        help="only the cells whose names match one of these shell-style patterns, e.g. "
+        "Hopper-v5-pi 'Walker2d-v5-*' (default: every cell)",
+    )
     parser.add_argument("--steps", metavar="N", help="env steps per seed of every cell (default: the sweep file's)")
     parser.add_argument("--seeds", type=int, help="seeds per cell (default: the sweep file's)")
     parser.add_argument(
@@ -94,23 +103,24 @@ def main(argv: list[str] | None = None) -> int:
         if slurm and args.executor != "slurm":
             raise ConfigError("--slurm needs --executor slurm")
         sweep = load_sweep(args.sweep, out=args.out, steps=steps, seeds=args.seeds)
-        for cell in sweep.cells:
+        cells = select_cells(sweep.cells, args.cells)
+        for cell in cells:
             check_config(cell)
     except UserError as error:
         exit_with_error(parser, error)
     if args.status:
-        print(status_table(sweep.cells))
+        print(status_table(cells))
         return 0
-    todo = planned(sweep.cells)
+    todo = planned(cells)
     if args.dry_run:
         for cell, step in todo:
             print(f"{cell.name}: {step}")
             for command in commands(cell, step, args.stall_min):
                 print(f"  {shown(command)}")
-        print(f"{len(todo)} of {len(sweep.cells)} cells to run")
+        print(f"{len(todo)} of {len(cells)} cells to run")
         return 0
     if not todo:
-        print(status_table(sweep.cells))
+        print(status_table(cells))
         return 0
     parallel = args.parallel or (1 if args.executor == "local" else len(todo))
     try:
@@ -120,7 +130,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.executor == "slurm":
         with executor.batch():
             jobs = [executor.submit(CellJob(cell, args.stall_min)) for cell, _ in todo]
-        again = shlex.join(["python", "-m", "pi_jax.sweep", args.sweep, *(["--out", args.out] if args.out else [])])
+        again = shlex.join(
+            ["python", "-m", "pi_jax.sweep", args.sweep]
+            + (["--out", args.out] if args.out else [])
+            + (["--cells", *args.cells] if args.cells else [])
+        )
         print(
             f"pi_jax.sweep: submitted {len(jobs)} cells as SLURM job array {jobs[0].job_id.split('_')[0]} "
             f"({parallel} at a time); follow them with: {again} --status"
@@ -130,12 +144,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         run_local(executor, todo, parallel, args.stall_min)
     except KeyboardInterrupt:
-        print(status_table(sweep.cells))
+        print(status_table(cells))
         return 130
     finally:
         signal.signal(signal.SIGTERM, previous)
-    print(status_table(sweep.cells))
-    states = {cell_status(cell).state for cell in sweep.cells}
+    print(status_table(cells))
+    states = {cell_status(cell).state for cell in cells}
     return 0 if states <= {"completed"} else 1
 
 

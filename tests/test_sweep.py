@@ -109,6 +109,18 @@ def test_the_shipped_sweeps_are_the_papers_table_and_ablations():
     assert ablations["brax-hopper-pi-lstm_layers=2"].lstm_layers == 2
 
 
+def test_cells_selects_by_pattern_in_the_sweeps_order(capsys):
+    main(["gym", "--cells", "Walker2d-v5-mlp", "Hopper-v5-*", "--status"])
+    table = capsys.readouterr().out.splitlines()  # a header, a row per cell, a blank line, the counts
+    names = [row.split()[0] for row in table[1:-2]]
+    assert names == ["Hopper-v5-pi", "Hopper-v5-scn", "Hopper-v5-mlp", "Walker2d-v5-mlp"]
+
+
+def test_cells_that_match_no_cell_exit_2_naming_the_cells(capsys):
+    message = error_line(main, ["gym", "--cells", "Hoper-v5-pi", "--dry-run"], capsys)
+    assert "--cells 'Hoper-v5-pi' matches none of the sweep's cells: Hopper-v5-pi, Hopper-v5-scn" in message
+
+
 def test_a_negative_stall_limit_exits_2_with_one_line(capsys):
     assert "--stall-min must be a number of minutes, 0 or more, got -1.0" in error_line(
         main, ["tiny", "--stall-min", "-1", "--dry-run"], capsys

@@ -17,6 +17,7 @@ policy is named.
 from __future__ import annotations
 
 import dataclasses
+import fnmatch
 import itertools
 import json
 import pathlib
@@ -169,6 +170,19 @@ def load_sweep(name_or_path: str, out: str | None = None, steps: int | None = No
         seen[name] = point
         cells.append(Cell(name, out_dir / name, cell_config, values, base_name))
     return Sweep(path, out_dir, cells)
+
+
+def select_cells(cells: list[Cell], patterns: list[str] | None) -> list[Cell]:
+    """The cells whose name matches one of the shell-style `patterns` ("Hopper-v5-*"), in the
+    sweep's order; all of them for None. ConfigError for a pattern that matches none."""
+    if patterns is None:
+        return cells
+    for pattern in patterns:
+        if not any(fnmatch.fnmatchcase(cell.name, pattern) for cell in cells):
+            raise ConfigError(
+                f"--cells {pattern!r} matches none of the sweep's cells: {', '.join(cell.name for cell in cells)}"
+            )
+    return [cell for cell in cells if any(fnmatch.fnmatchcase(cell.name, pattern) for pattern in patterns)]
 
 
 def steps_per_seed(value: Any) -> int:
