@@ -44,6 +44,14 @@ def start_sweep_and_freeze_its_run(path: pathlib.Path, run: pathlib.Path, *optio
 def start_and_freeze(arguments: list[str], run: pathlib.Path) -> tuple[subprocess.Popen, int]:
     """Starts `python ARGUMENTS`, waits for `run`'s first checkpoint and freezes (SIGSTOP) the
     process training it, wherever it is; (the process started, the frozen pid)."""
+    process, pid = start_until_first_checkpoint(arguments, run)
+    os.kill(pid, signal.SIGSTOP)
+    return process, pid
+
+
+def start_until_first_checkpoint(arguments: list[str], run: pathlib.Path) -> tuple[subprocess.Popen, int]:
+    """Starts `python ARGUMENTS` and waits for `run`'s first checkpoint; (the process started,
+    the pid of the process training `run`)."""
     process = subprocess.Popen(
         [sys.executable, *arguments],
         cwd=ROOT,
@@ -56,7 +64,6 @@ def start_and_freeze(arguments: list[str], run: pathlib.Path) -> tuple[subproces
         time.sleep(0.005)
     pid = holder(run)
     assert pid, "the cell finished or never started before it could be stopped"
-    os.kill(pid, signal.SIGSTOP)
     return process, pid
 
 
@@ -65,6 +72,26 @@ def assert_metrics_of_a_run_never_stopped(run: pathlib.Path, never_stopped: path
     keys = [(row[0], row[2]) for row in rows]  # (update, seed)
     assert len(keys) == len(set(keys)) == 48 * 2
     assert rows == metric_rows(never_stopped)
+
+
+@pytest.mark.slow
+def test_a_sweep_stopped_with_sigterm_saves_its_cell_and_the_same_command_continues_it(tmp_path, never_stopped):
+    """`kill` (or Ctrl-C) stops a sweep as a user expects: one message, no traceback, the
+    running cell saved and its process gone; the same command again ends with the metrics of a
+    run that was never stopped."""
+    stopped = write_sweep(tmp_path / "stopped.yaml", out=str(tmp_path / "stopped"), **STOPPED_SPEC)
+    run = tmp_path / "stopped" / "brax-inverted_pendulum-pi"
+    sweep, _ = start_until_first_checkpoint(["-m", "pi_jax.sweep", str(stopped)], run)
+    sweep.send_signal(signal.SIGTERM)
+    output, _ = sweep.communicate(timeout=300)
+    assert sweep.returncode == 130, output
+    assert "pi_jax.sweep: stopping; each running cell saves a checkpoint after its current chunk" in output
+    assert "Traceback" not in output, output
+    assert "brax-inverted_pendulum-pi  interrupted" in output  # the status table, after the stop
+    assert holder(run) is None and 0 < saved_updates(run)[-1] < 48
+
+    assert run_sweep(stopped).returncode == 0
+    assert_metrics_of_a_run_never_stopped(run, never_stopped)
 
 
 @pytest.mark.slow

@@ -4,7 +4,9 @@ time, `run_local` reporting each as it ends) or its SLURM executor (one job arra
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import pathlib
 import sys
 import time
@@ -46,7 +48,8 @@ def run_local(
         while waiting or running:
             while waiting and len(running) < parallel:
                 cell, step = waiting.pop(0)
-                job = executor.submit(CellJob(cell, stall_minutes))
+                with _stderr_to(pathlib.Path(executor.folder) / CONTROLLER_LOG):
+                    job = executor.submit(CellJob(cell, stall_minutes))
                 running.append((cell, job))
                 print(
                     f"pi_jax.sweep: [{finished + len(running)}/{len(todo)}] {cell.name}: {step} "
@@ -69,6 +72,32 @@ def run_local(
             job.cancel()
         wait_until_saved([cell for cell, _ in running])
         raise
+
+
+CONTROLLER_LOG = "controllers.err"
+"""Where, in the executor's folder, submitit's local job controllers write their stderr."""
+
+
+@contextlib.contextmanager
+def _stderr_to(path: pathlib.Path):
+    """This process's stderr (file descriptor 2) into `path` meanwhile, and so that of every
+    child started meanwhile.
+
+    A local job's controller (`submitit.local._local`) ends with a KeyboardInterrupt traceback
+    when the job is cancelled, as every stop cancels it; the cells' own output goes to their
+    logs, so the controller's belongs in a file of its own, not under the sweep's messages.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(path, "ab") as log:
+            os.dup2(log.fileno(), 2)
+        yield
+    finally:
+        sys.stderr.flush()
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def _outcome(cell: Cell, job) -> str:
