@@ -33,17 +33,23 @@ lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
-# The results: the reports of the committed runs (docs/gym, docs/table1, docs/acktr, docs/ablations,
-# docs/diagnosis: issue 28's short runs, compared over their updates 75-100),
+# The results: the reports of the committed runs (docs/gym, docs/balanced: PI under the balanced
+# preset beside the paper preset's SCN and MLP, docs/presets: both presets' PI together, docs/table1,
+# docs/acktr, docs/ablations, docs/diagnosis: issue 28's short runs, compared over their updates 75-100),
 # their tables copied into the generated blocks of README.md (Table 1 on both sets of tasks) and of
 # docs/results.md (every campaign); tests/test_generated_blocks.py checks them. A Gymnasium cell
 # counts once it is evaluated (its eval.json is written last).
 ABLATIONS = $(wildcard results/ablations/*)
 DIAGNOSIS = $(wildcard results/diagnosis/*)
-GYM = $(patsubst %/eval.json,%,$(wildcard results/gym/*/eval.json))
+evaluated = $(patsubst %/eval.json,%,$(wildcard $(1)/eval.json))
+GYM = $(call evaluated,results/gym/*)
+BALANCED = $(call evaluated,results/balanced/*-pi)
 results: setup
 	$(if $(GYM),$(BIN)/python -m pi_jax.report $(GYM) --paper --out docs/gym --readme README.md --readme docs/results.md)
-	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme README.md --readme docs/results.md
+	$(if $(BALANCED),$(BIN)/python -m pi_jax.report $(BALANCED) $(filter %-scn %-mlp,$(GYM)) --paper --out docs/balanced \
+		--readme README.md --readme docs/results.md)
+	$(if $(BALANCED),$(BIN)/python -m pi_jax.report $(GYM) $(BALANCED) --out docs/presets --readme README.md)
+	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme README.md --readme docs/results.md --readme docs/stability.md
 	$(BIN)/python -m pi_jax.report results/table1/brax-hopper-pi results/table1/brax-hopper-mlp results/acktr/* \
 		--out docs/acktr --readme docs/results.md
 	$(foreach d,$(DIAGNOSIS),$(BIN)/python -m pi_jax.report $(d)/* --updates 75-100 --out docs/diagnosis/$(notdir $(d)) \

@@ -7,7 +7,7 @@ import pytest
 from conftest import ROOT
 
 from pi_jax.analysis.runs import load_run
-from pi_jax.analysis.update_sizes import parse_window, updates_table, window_means
+from pi_jax.analysis.update_sizes import kl_table, parse_window, updates_table, window_means
 from pi_jax.config import ConfigError
 
 
@@ -31,6 +31,24 @@ def test_the_committed_campaign_shows_pis_updates_several_times_larger_in_kl():
         "| brax-walker2d | pi | 0.182 | 0.643 | 2050.3 ± 685.0 |",
         "| brax-walker2d | scn | 0.0273 | 0.333 | 3392.9 ± 898.3 |",
         "| brax-walker2d | mlp | 0.0261 | 0.323 | 2679.1 ± 717.5 |",
+    ]
+
+
+def test_the_kl_table_is_issue_28s_table_of_the_committed_campaign():
+    tasks = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid")
+    cells = [load_run(ROOT / "results" / "table1" / f"brax-{t}-{p}") for t in tasks for p in ("pi", "scn", "mlp")]
+    assert kl_table(cells).splitlines()[:7] == [
+        "| task | pi | scn | mlp |",
+        "| --- | --- | --- | --- |",
+        "| brax-hopper | 0.070 / 0.42 | 0.019 / 0.24 | 0.019 / 0.24 |",
+        "| brax-walker2d | 0.182 / 0.64 | 0.027 / 0.33 | 0.026 / 0.32 |",
+        "| brax-halfcheetah | 0.189 / 0.66 | 0.035 / 0.38 | 0.032 / 0.37 |",
+        "| brax-ant | 0.346 / 0.69 | 0.064 / 0.50 | 0.048 / 0.47 |",
+        "| brax-humanoid | 0.932 / 0.82 | 0.325 / 0.75 | 0.206 / 0.71 |",
+    ]
+    assert kl_table(cells[:1] + cells[4:5]).splitlines()[2:4] == [  # hopper's pi, walker2d's scn
+        "| brax-hopper | 0.070 / 0.42 | – |",
+        "| brax-walker2d | – | 0.027 / 0.33 |",
     ]
 
 

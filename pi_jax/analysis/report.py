@@ -17,7 +17,7 @@ from pi_jax.analysis.peers import peers_table
 from pi_jax.analysis.random_scores import RANDOM_SCORES
 from pi_jax.analysis.runs import in_table_order, load_run, policy_order, version_notes, with_variant_labels
 from pi_jax.analysis.tables import markdown_table, paper_table, table_rows
-from pi_jax.analysis.update_sizes import WINDOW, updates_table
+from pi_jax.analysis.update_sizes import WINDOW, kl_table, updates_table
 
 
 def write_report(
@@ -31,7 +31,7 @@ def write_report(
 ) -> dict[str, Any]:
     """Writes learning_curves.png, table1.md, table1.csv and (where the runs allow, see
     pi_jax.analysis.aggregate_report) aggregate.md and aggregate.png, evaluation.md (where a run has
-    an eval.json) and updates.md (where a run is long enough, pi_jax.analysis.update_sizes) to
+    an eval.json) and updates.md and kl.md (where a run is long enough, pi_jax.analysis.update_sizes) to
     `out_dir`; returns paths, table,
     aggregates and notes (`claims`: PI against SCN and MLP, task by task, beside the paper's
     with `paper`; `peers`: with `paper`, the Gymnasium tasks at 1M steps beside published PPO).
@@ -62,6 +62,7 @@ def write_report(
     updates = updates_table(runs, update_window)
     if updates:
         (out_dir / "updates.md").write_text(updates)
+        (out_dir / "kl.md").write_text(kl_table(runs, update_window))
     window = plot_learning_curves(runs, out_dir / "learning_curves.png", smooth, band)
     policies = sorted(dict.fromkeys(r.policy for r in runs), key=policy_order)
     aggregates, aggregate_notes = write_aggregates(
@@ -82,5 +83,6 @@ def write_report(
         "claims": table.notes,
         "peers": peers,
         "updates": out_dir / "updates.md" if updates else None,
+        "kl": out_dir / "kl.md" if updates else None,
         "notes": notes,
     }

@@ -1,6 +1,7 @@
 """How large each run's updates were: over a window of updates, the mean of its KL and clipping
 metrics and, where the run logged them, of each branch's update and change of output
-(pi_jax.learners.onpolicy.diagnostics). `updates.md` of `python -m pi_jax.report`.
+(pi_jax.learners.onpolicy.diagnostics). `updates.md` of `python -m pi_jax.report`, and `kl.md`,
+its KL and clipping alone, a column per policy.
 
 The window leaves out the first updates (a fresh policy barely moves) and the last (the
 annealed learning rate shrinks every step): it compares the policies where they learn.
@@ -49,14 +50,20 @@ def window_means(rows: Sequence[dict], window: tuple[int, int] = WINDOW) -> dict
     return means
 
 
-def updates_table(runs: Sequence[RunCurves], window: tuple[int, int] = WINDOW) -> str | None:
-    """A markdown table, a row per run that reaches the window: the window's means of COLUMNS
-    (those that no run has left out); None if no run reaches it."""
+def run_window_means(runs: Sequence[RunCurves], window: tuple[int, int] = WINDOW) -> dict[tuple[str, str], dict]:
+    """{(env, policy label): `window_means`} of each run that reaches the window."""
     means = {}
     for run in runs:
         rows = read_metrics(run.run_dir)
         if rows and max(row["update"] for row in rows) >= window[0]:
             means[(run.env, run.policy)] = window_means(rows, window)
+    return means
+
+
+def updates_table(runs: Sequence[RunCurves], window: tuple[int, int] = WINDOW) -> str | None:
+    """A markdown table, a row per run that reaches the window: the window's means of COLUMNS
+    (those that no run has left out); None if no run reaches it."""
+    means = run_window_means(runs, window)
     if not means:
         return None
     shown = [c for c in COLUMNS if any(not math.isnan(m[c]) for m in means.values())]
@@ -73,6 +80,29 @@ def updates_table(runs: Sequence[RunCurves], window: tuple[int, int] = WINDOW) -
         "on the whole rollout after the update; `kl_past_target` the share of steps taken past a KL of 0.02 "
         "(docs/stability.md); `final reward` where the run ended (summary.json, mean ± std over seeds). A dash: "
         "the run did not log it, or its policy has no such branch.\n"
+    )
+
+
+def kl_table(runs: Sequence[RunCurves], window: tuple[int, int] = WINDOW) -> str | None:
+    """A markdown table, a row per task and a column per policy (in the runs' order): the
+    window's mean approx_kl / clip_fraction, the measure of how far each update moved the
+    policy; None if no run reaches the window."""
+    means = run_window_means(runs, window)
+    if not means:
+        return None
+    envs = list(dict.fromkeys(env for env, _ in means))
+    policies = list(dict.fromkeys(policy for _, policy in means))
+
+    def cell(m: dict | None) -> str:
+        return "–" if m is None else f"{m['approx_kl']:.3f} / {m['clip_fraction']:.2f}"
+
+    rows = [[env, *(cell(means.get((env, policy))) for policy in policies)] for env in envs]
+    first, last = window
+    return (
+        "\n".join(table_lines(["task", *policies], rows))
+        + f"\n\napprox_kl / clip_fraction, each the mean over updates {first}-{last} and every seed "
+        "(metrics.csv; pi_jax/analysis/update_sizes.py): how far each update moved the policy. A dash: no "
+        "such run, or one too short.\n"
     )
 
 
