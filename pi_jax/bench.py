@@ -1,7 +1,8 @@
 """Throughput benchmark: `python -m pi_jax.bench [--env hopper ...] [--policy pi] [--seeds 5] [--updates N]`.
 
 Measures, in one run on one machine, for each task given (`--env Hopper-v5 brax-hopper`: a
-Gymnasium task beside brax's):
+Gymnasium task beside brax's) and each base config given (`--config paper acktr_cont`: PPO beside
+ACKTR), every task under every config:
   1. physics-only throughput of the trainer's own environment layer (`pi_jax.tasks.envs.Env`, with
      the config's solver setting), random actions in [-1, 1], inside one compiled `lax.scan`:
      all seeds x envs in one vmapped batch, and the same total envs split into groups that run
@@ -126,7 +127,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--updates", type=int, default=8, help="updates per timed trainer call")
     parser.add_argument("--envs-per-seed", type=int, help="override num_envs (e.g. larger on a GPU)")
-    parser.add_argument("--config", default="paper", help="base config (file or preset)")
+    parser.add_argument(
+        "--config",
+        nargs="+",
+        default=["paper"],
+        help="base config (file or preset); several are benched one after another",
+    )
     parser.add_argument(
         "--set",
         action="append",
@@ -139,18 +145,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="bench.json")
     args = parser.parse_args(argv)
 
-    from pi_jax import config as config_lib
     from pi_jax.config import ConfigError
     from pi_jax.errors import UserError, exit_with_error
 
     try:
-        base, configs = config_lib.load(args.config), []
-        for env in args.env:
-            values = {"env": env, "policy": args.policy, "seeds": args.seeds}
-            if args.envs_per_seed:
-                values["num_envs"] = args.envs_per_seed
-            values.update(config_lib.parse_override(text) for text in args.set)
-            configs.append(config_lib.from_dict(values, base=base))
+        configs = bench_configs(args)
         if args.updates < 1 or args.physics_steps < 1:
             raise ConfigError("--updates and --physics-steps must be at least 1")
         from pi_jax.models import lstm_path
@@ -159,21 +158,40 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as error:
         exit_with_error(parser, error)
 
-    results = [bench(config, args) for config in configs]
+    results = [{"config": name, **bench(config, args)} for name, config in configs]
     if len(results) > 1:
-        print("\ntask, physics only at its best layout, trainer (env steps/s):")
+        print("\ntask / config, physics only at its best layout, trainer (env steps/s):")
         for r in results:
             best = r["physics_env_steps_per_second"][r["best_physics_layout"]]
-            print(f"  {r['env']:>16}: {best:>9,.0f}  {r['trainer']['env_steps_per_second']:>9,.0f}")
+            print(
+                f"  {r['env'] + ' / ' + r['config']:>28}: {best:>9,.0f}  {r['trainer']['env_steps_per_second']:>9,.0f}"
+            )
     with open(args.out, "w") as f:
         json.dump(results[0] if len(results) == 1 else results, f, indent=2)
     print(f"written to {args.out}")
     return 0
 
 
+def bench_configs(args) -> list[tuple[str, object]]:
+    """(base config name, Config) of every task under every base config, in that order: the
+    command line's --env, --policy, --seeds, --envs-per-seed and --set over each base."""
+    from pi_jax import config as config_lib
+
+    overrides = dict(config_lib.parse_override(text) for text in args.set)
+    configs = []
+    for name in args.config:
+        base = config_lib.load(name)
+        for env in args.env:
+            values = {"env": env, "policy": args.policy, "seeds": args.seeds}
+            if args.envs_per_seed:
+                values["num_envs"] = args.envs_per_seed
+            configs.append((name, config_lib.from_dict({**values, **overrides}, base=base)))
+    return configs
+
+
 def bench(config, args) -> dict:
     """Every figure of the module docstring for one config; prints them as it goes."""
-    print(f"{config.env} / {config.policy}, {config.seeds} seeds:", flush=True)
+    print(f"{config.env} / {config.policy} / {config.algorithm}, {config.seeds} seeds:", flush=True)
     from pi_jax.run.devices import seed_devices
     from pi_jax.run.resources import peak_memory_mb
     from pi_jax.tasks.envs import Env

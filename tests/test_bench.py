@@ -1,15 +1,34 @@
 """The benchmark keeps working (on a tiny size); it asserts no speed."""
 
+import argparse
 import json
 
 import pytest
 
-from pi_jax.bench import main
+from pi_jax.bench import bench_configs, main
+from pi_jax.config import ConfigError
 from pi_jax.models import lstm_path
 
-pytestmark = pytest.mark.slow  # compiles the trainer
+
+def test_every_task_is_benched_under_every_base_config_with_the_command_lines_overrides():
+    args = argparse.Namespace(
+        config=["paper", "acktr_cont"], env=["Hopper-v5", "brax-hopper"], policy="mlp", seeds=3, envs_per_seed=None
+    )
+    configs = bench_configs(argparse.Namespace(**vars(args), set=["num_envs=64"]))
+    assert [(name, c.env, c.algorithm) for name, c in configs] == [
+        ("paper", "Hopper-v5", "ppo"),
+        ("paper", "brax-hopper", "ppo"),
+        ("acktr_cont", "Hopper-v5", "acktr"),
+        ("acktr_cont", "brax-hopper", "acktr"),
+    ]
+    assert {(c.policy, c.seeds, c.num_envs) for _, c in configs} == {("mlp", 3, 64)}
+    assert configs[2][1].kfac_desired_kl == 0.002  # the base's own values
+    args.config = ["paper", "no_such_preset"]
+    with pytest.raises(ConfigError, match="no_such_preset"):
+        bench_configs(argparse.Namespace(**vars(args), set=[]))
 
 
+@pytest.mark.slow  # compiles the trainer
 def test_bench_runs_on_a_tiny_size_and_writes_json(tmp_path, capsys):
     out = tmp_path / "bench.json"
     argv = [
@@ -32,6 +51,7 @@ def test_bench_runs_on_a_tiny_size_and_writes_json(tmp_path, capsys):
     ]
     assert main(argv) == 0
     result = json.loads(out.read_text())
+    assert result["config"] == "tiny"
     split = " on 2 devices" if result["devices"] == 2 else ""
     assert set(result["physics_env_steps_per_second"]) == {"1x8", f"2x4{split}"}
     assert result["trainer_layout"] == f"2x4{split}"
