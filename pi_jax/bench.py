@@ -15,7 +15,9 @@ ACKTR), every task under every config:
 Every timing is the fastest of three calls of a compiled function after two untimed ones (MJX
 >= 3.3.3 may compile a function a second time when fed its own output), because single calls
 vary from run to run on a shared machine. It prints each figure and writes them as JSON (one
-object; a list of them for several tasks).
+object; a list of them for several tasks), then prints them as one markdown table.
+`python -m pi_jax.bench --table JSON [JSON ...] [--out FILE.md] [--readme DOC]` makes that table
+from saved results (pi_jax.analysis.bench_table), and copies it into DOC's generated block.
 On a GPU, give a larger batch with `--envs-per-seed N` and `--set rollout_batching=vmap`.
 This is a benchmark, not a test: nothing asserts a speed.
 """
@@ -142,12 +144,23 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--physics-steps", type=int, default=64, help="steps per timed physics call")
     parser.add_argument("--groups", default="", help="comma-separated group sizes to try (default: divisors)")
-    parser.add_argument("--out", default="bench.json")
+    parser.add_argument("--out", help="where to write the JSON (default: bench.json), or with --table the markdown")
+    parser.add_argument("--table", nargs="+", metavar="JSON", help="only make the markdown table of these results")
+    parser.add_argument(
+        "--readme", metavar="DOC", action="append", default=[], help="with --table: refresh DOC's block of --out"
+    )
     args = parser.parse_args(argv)
 
     from pi_jax.config import ConfigError
     from pi_jax.errors import UserError, exit_with_error
 
+    if args.table:
+        try:
+            return write_table(args.table, args.out, args.readme)
+        except UserError as error:
+            exit_with_error(parser, error)
+    if args.readme:
+        exit_with_error(parser, ConfigError("--readme needs --table"))
     try:
         configs = bench_configs(args)
         if args.updates < 1 or args.physics_steps < 1:
@@ -158,17 +171,34 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as error:
         exit_with_error(parser, error)
 
+    from pi_jax.analysis.bench_table import bench_table
+
     results = [{"config": name, **bench(config, args)} for name, config in configs]
-    if len(results) > 1:
-        print("\ntask / config, physics only at its best layout, trainer (env steps/s):")
-        for r in results:
-            best = r["physics_env_steps_per_second"][r["best_physics_layout"]]
-            print(
-                f"  {r['env'] + ' / ' + r['config']:>28}: {best:>9,.0f}  {r['trainer']['env_steps_per_second']:>9,.0f}"
-            )
-    with open(args.out, "w") as f:
+    out = args.out or "bench.json"
+    with open(out, "w") as f:
         json.dump(results[0] if len(results) == 1 else results, f, indent=2)
-    print(f"written to {args.out}")
+    print(f"\n{bench_table(results)}written to {out}")
+    return 0
+
+
+def write_table(paths: list[str], out: str | None, documents: list[str]) -> int:
+    """Prints the markdown table of the bench results in `paths`, writes it to `out` and copies
+    it into the generated block of `out` in each of `documents`."""
+    import pathlib
+
+    from pi_jax.analysis import generated_blocks
+    from pi_jax.analysis.bench_table import bench_table, read_results
+    from pi_jax.errors import UserError
+
+    if documents and not out:
+        raise UserError("--readme needs --out FILE.md: the file its block names")
+    table = bench_table(read_results(paths))
+    print(table, end="")
+    if out:
+        pathlib.Path(out).write_text(table)
+        for document in documents:
+            generated_blocks.refresh(document, {pathlib.Path(out)})
+            print(f"refreshed in {document}: {out}")
     return 0
 
 

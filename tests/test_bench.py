@@ -2,12 +2,37 @@
 
 import argparse
 import json
+import pathlib
 
 import pytest
 
+from pi_jax.analysis.bench_table import bench_table, read_results
 from pi_jax.bench import bench_configs, main
 from pi_jax.config import ConfigError
+from pi_jax.errors import UserError
 from pi_jax.models import lstm_path
+
+SAVED = pathlib.Path(__file__).resolve().parent.parent / "docs" / "results" / "bench-2026-12-17-gymnasium"
+
+
+def test_the_table_of_saved_results_shows_each_task_and_layout_as_measured(tmp_path):
+    results = read_results([SAVED / "hopper-pi.json"])
+    lines = bench_table(results).splitlines()
+    assert lines[0] == (
+        "| task | physics 1x160 | physics 5x32 | physics 5x32 on 2 devices | trainer "
+        "| acting / learning per update | compile |"
+    )
+    assert lines[2:4] == [
+        "| Hopper-v5 | 2,430 | 1,790 | 4,170 | 3,436 | 2.56 s / 0.34 s | 80 s |",
+        "| brax-hopper | 16,584 | 13,797 | 20,415 | 12,439 | 0.51 s / 0.35 s | 42 s |",
+    ]
+    one_device = {**results[0], "config": "acktr", "physics_env_steps_per_second": {"5x32": 1000.0}}
+    lines = bench_table([{**results[0], "config": "paper"}, one_device]).splitlines()
+    assert lines[0].startswith("| task | config | physics 1x160 |")  # several configs: a column names each
+    assert lines[3].startswith("| Hopper-v5 | acktr | – | 1,000 | – |")  # a layout it did not measure
+    (tmp_path / "other.json").write_text('{"env": "hopper"}')
+    with pytest.raises(UserError, match="other.json does not hold python -m pi_jax.bench results"):
+        read_results([tmp_path / "other.json"])
 
 
 def test_every_task_is_benched_under_every_base_config_with_the_command_lines_overrides():
