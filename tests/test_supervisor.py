@@ -14,7 +14,7 @@ import time
 import pytest
 from conftest import ROOT
 
-from pi_jax.run.supervisor import Commands, RunStalled, supervise
+from pi_jax.run.supervisor import Commands, RunStalled, _Watcher, supervise
 
 
 def python(code: str, *args) -> list[str]:
@@ -136,6 +136,17 @@ def test_stop_signals_are_passed_on_to_the_child_and_ctrl_c_is_left_to_it(tmp_pa
     os.kill(process.pid, signal.SIGTERM)
     assert process.wait(timeout=60) == 0
     assert received.read_text() == "ready\nSIGTERM\n"
+
+
+def test_a_stop_that_comes_before_the_child_is_started_starts_none(tmp_path):
+    """SIGTERM between the watcher's handlers and its child (a sweep stopped just as it started a
+    cell) is not forgotten: no child is started, and the exit status says which signal stopped it."""
+    run = tmp_path / "run"
+    watcher = _Watcher(stall_seconds=60.0, compile_seconds=60.0)
+    with watcher.passing_signals():
+        os.kill(os.getpid(), signal.SIGTERM)  # handled here, at once: there is no child yet
+        assert watcher.run([*NEVER_WRITES, run], run / "metrics.csv") == 128 + signal.SIGTERM
+    assert not run.exists()
 
 
 def test_a_watched_process_whose_watcher_dies_is_asked_to_stop(tmp_path):

@@ -99,8 +99,8 @@ class CellJob:
 
     def _run(self, command: list[str]) -> int:
         """Runs `command` to its end; its exit status."""
-        self._child = subprocess.Popen(command)
-        try:
+        try:  # a cancel that lands just as the child starts still stops it
+            self._child = subprocess.Popen(command)
             # Polled rather than a blocking wait(): `checkpoint` runs in a signal handler on this
             # thread, and its own wait() would find a blocking one's lock held.
             while (code := self._child.poll()) is None:

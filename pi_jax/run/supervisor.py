@@ -154,9 +154,13 @@ class _Watcher:
         self.watchdog = Watchdog(
             self.stall_seconds, file_size(metrics), time.monotonic(), compile_seconds=self.compile_seconds
         )
+        if self.stop_requested:  # asked to stop before there was a child to pass it on to
+            return 128 + signal.Signals[self.stop_requested]
         # The child asks to be stopped when this process dies (`stop_with_watcher`) rather than
         # a preexec_fn doing it: that would fork this process, whose jax threads make a fork unsafe.
         self.child = subprocess.Popen(command, env={**os.environ, WATCHER_PID: str(os.getpid())})
+        if self.stop_requested:  # asked while it was being started
+            self.child.send_signal(signal.Signals[self.stop_requested])
         try:
             while (code := self.child.poll()) is None:
                 time.sleep(self.poll_seconds)
