@@ -35,7 +35,8 @@ lint: setup
 
 # The results: the reports of the committed runs (docs/gym, docs/balanced: PI under the balanced
 # preset beside the paper preset's SCN and MLP, docs/presets: both presets' PI together, docs/table1,
-# docs/acktr, docs/ablations, docs/diagnosis: issue 28's short runs, compared over their updates 75-100),
+# docs/acktr, docs/ablations, docs/diagnosis: issue 28's short runs, compared over their updates 75-100,
+# and the Gymnasium tasks' bench: docs/gymnasium-tasks.md),
 # their tables copied into the generated blocks of README.md (Table 1 on both sets of tasks) and of
 # docs/results.md (every campaign); tests/test_generated_blocks.py checks them. A Gymnasium cell
 # counts once it is evaluated (its eval.json is written last).
@@ -44,7 +45,11 @@ DIAGNOSIS = $(wildcard results/diagnosis/*)
 evaluated = $(patsubst %/eval.json,%,$(wildcard $(1)/eval.json))
 GYM = $(call evaluated,results/gym/*)
 BALANCED = $(call evaluated,results/balanced/*-pi)
+BENCH = docs/results/bench-2026-12-18-gymnasium
+BENCH_TASKS = hopper walker2d halfcheetah
 results: setup
+	$(BIN)/python -m pi_jax.bench --table $(BENCH_TASKS:%=$(BENCH)/%-pi.json) --out $(BENCH)/bench.md \
+		--readme docs/gymnasium-tasks.md
 	$(if $(GYM),$(BIN)/python -m pi_jax.report $(GYM) --paper --out docs/gym --readme README.md --readme docs/results.md)
 	$(if $(BALANCED),$(BIN)/python -m pi_jax.report $(BALANCED) $(filter %-scn %-mlp,$(GYM)) --paper --out docs/balanced \
 		--readme README.md --readme docs/results.md)
