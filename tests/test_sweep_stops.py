@@ -74,6 +74,13 @@ def assert_metrics_of_a_run_never_stopped(run: pathlib.Path, never_stopped: path
     assert rows == metric_rows(never_stopped)
 
 
+SIGINT_IGNORED = (
+    "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+    "sys.argv = sys.argv[2:]; runpy.run_module(sys.argv[0], run_name='__main__', alter_sys=True)"
+)
+"""`python -c SIGINT_IGNORED -m MODULE ARGS`: `python -m MODULE ARGS` with SIGINT ignored."""
+
+
 @pytest.mark.slow
 def test_a_sweep_stopped_with_sigterm_saves_its_cell_and_the_same_command_continues_it(tmp_path, never_stopped):
     """`kill` (or Ctrl-C) stops a sweep as a user expects: one message, no traceback, the
@@ -81,7 +88,9 @@ def test_a_sweep_stopped_with_sigterm_saves_its_cell_and_the_same_command_contin
     run that was never stopped."""
     stopped = write_sweep(tmp_path / "stopped.yaml", out=str(tmp_path / "stopped"), **STOPPED_SPEC)
     run = tmp_path / "stopped" / "brax-inverted_pendulum-pi"
-    sweep, _ = start_until_first_checkpoint(["-m", "pi_jax.sweep", str(stopped)], run)
+    # Started with SIGINT ignored, as a script's background job or nohup leaves it: the stop
+    # cancels each cell's job with SIGINT all the same.
+    sweep, _ = start_until_first_checkpoint(["-c", SIGINT_IGNORED, "-m", "pi_jax.sweep", str(stopped)], run)
     sweep.send_signal(signal.SIGTERM)
     output, _ = sweep.communicate(timeout=300)
     assert sweep.returncode == 130, output

@@ -8,6 +8,7 @@ import contextlib
 import math
 import os
 import pathlib
+import signal
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -48,7 +49,7 @@ def run_local(
         while waiting or running:
             while waiting and len(running) < parallel:
                 cell, step = waiting.pop(0)
-                with _stderr_to(pathlib.Path(executor.folder) / CONTROLLER_LOG):
+                with _stderr_to(pathlib.Path(executor.folder) / CONTROLLER_LOG), _interruptible_children():
                     job = executor.submit(CellJob(cell, stall_minutes))
                 running.append((cell, job))
                 print(
@@ -98,6 +99,25 @@ def _stderr_to(path: pathlib.Path):
         sys.stderr.flush()
         os.dup2(saved, 2)
         os.close(saved)
+
+
+@contextlib.contextmanager
+def _interruptible_children():
+    """SIGINT not ignored by the children started meanwhile, even where this process ignores it.
+
+    A stop cancels each local job with SIGINT (submitit's `LocalJob.cancel`), which a process
+    started with SIGINT ignored never sees: a sweep run in the background of a script, or under
+    nohup, would wait for ever on cells that never stop. A handler, unlike SIG_IGN, is not inherited.
+    """
+    previous = signal.getsignal(signal.SIGINT)
+    if previous is not signal.SIG_IGN:
+        yield
+        return
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _outcome(cell: Cell, job) -> str:
