@@ -7,7 +7,7 @@ import pytest
 from conftest import ROOT
 
 from pi_jax.analysis.runs import load_run
-from pi_jax.analysis.update_sizes import kl_table, parse_window, updates_table, window_means
+from pi_jax.analysis.update_sizes import kl_table, parse_window, run_window_means, updates_table, window_means
 from pi_jax.config import ConfigError
 
 
@@ -25,7 +25,7 @@ def test_window_means_average_every_seed_inside_the_window_and_skip_empty_cells(
 
 def test_the_committed_campaign_shows_pis_updates_several_times_larger_in_kl():
     cells = [load_run(ROOT / "results" / "table1" / f"brax-walker2d-{p}") for p in ("pi", "scn", "mlp")]
-    lines = updates_table(cells).splitlines()
+    lines = updates_table(cells, run_window_means(cells)).splitlines()
     assert lines[0] == "| task | policy | approx_kl | clip_fraction | final reward |"  # logged before the diagnostics
     assert lines[2:5] == [  # the final rewards are Table 1's
         "| brax-walker2d | pi | 0.182 | 0.643 | 2050.3 ± 685.0 |",
@@ -37,7 +37,7 @@ def test_the_committed_campaign_shows_pis_updates_several_times_larger_in_kl():
 def test_the_kl_table_is_issue_28s_table_of_the_committed_campaign():
     tasks = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid")
     cells = [load_run(ROOT / "results" / "table1" / f"brax-{t}-{p}") for t in tasks for p in ("pi", "scn", "mlp")]
-    assert kl_table(cells).splitlines()[:7] == [
+    assert kl_table(run_window_means(cells)).splitlines()[:7] == [
         "| task | pi | scn | mlp |",
         "| --- | --- | --- | --- |",
         "| brax-hopper | 0.070 / 0.42 | 0.019 / 0.24 | 0.019 / 0.24 |",
@@ -46,7 +46,7 @@ def test_the_kl_table_is_issue_28s_table_of_the_committed_campaign():
         "| brax-ant | 0.346 / 0.69 | 0.064 / 0.50 | 0.048 / 0.47 |",
         "| brax-humanoid | 0.932 / 0.82 | 0.325 / 0.75 | 0.206 / 0.71 |",
     ]
-    assert kl_table(cells[:1] + cells[4:5]).splitlines()[2:4] == [  # hopper's pi, walker2d's scn
+    assert kl_table(run_window_means(cells[:1] + cells[4:5])).splitlines()[2:4] == [  # hopper's pi, walker2d's scn
         "| brax-hopper | 0.070 / 0.42 | – |",
         "| brax-walker2d | – | 0.027 / 0.33 |",
     ]
@@ -58,5 +58,6 @@ def test_the_window_is_the_users_and_a_bad_one_is_a_one_line_error():
         with pytest.raises(ConfigError, match="--updates expects FIRST-LAST"):
             parse_window(text)
     cell = load_run(ROOT / "results" / "table1" / "brax-walker2d-pi")
-    assert "Means over updates 1-20 " in updates_table([cell], (1, 20))
-    assert updates_table([cell], (2000, 3000)) is None  # the run never got there
+    assert "Means over updates 1-20 " in updates_table([cell], run_window_means([cell], (1, 20)), (1, 20))
+    never = run_window_means([cell], (2000, 3000))  # the run never got there
+    assert updates_table([cell], never, (2000, 3000)) is None and kl_table(never, (2000, 3000)) is None

@@ -17,7 +17,7 @@ from pi_jax.analysis.peers import peers_table
 from pi_jax.analysis.random_scores import RANDOM_SCORES
 from pi_jax.analysis.runs import in_table_order, load_run, policy_order, version_notes, with_variant_labels
 from pi_jax.analysis.tables import markdown_table, paper_table, table_rows
-from pi_jax.analysis.update_sizes import WINDOW, kl_table, updates_table
+from pi_jax.analysis.update_sizes import WINDOW, kl_table, run_window_means, updates_table
 
 
 def write_report(
@@ -59,10 +59,11 @@ def write_report(
     )
     with open(out_dir / "table1.csv", "w", newline="") as f:
         csv.writer(f).writerows([table.header, *table.rows])
-    updates = updates_table(runs, update_window)
+    means = run_window_means(runs, update_window)  # every run's metrics.csv, read once for both tables
+    updates = updates_table(runs, means, update_window)
     if updates:
         (out_dir / "updates.md").write_text(updates)
-        (out_dir / "kl.md").write_text(kl_table(runs, update_window))
+        (out_dir / "kl.md").write_text(kl_table(means, update_window))
     window = plot_learning_curves(runs, out_dir / "learning_curves.png", smooth, band)
     policies = sorted(dict.fromkeys(r.policy for r in runs), key=policy_order)
     aggregates, aggregate_notes = write_aggregates(

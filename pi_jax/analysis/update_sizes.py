@@ -60,10 +60,10 @@ def run_window_means(runs: Sequence[RunCurves], window: tuple[int, int] = WINDOW
     return means
 
 
-def updates_table(runs: Sequence[RunCurves], window: tuple[int, int] = WINDOW) -> str | None:
-    """A markdown table, a row per run that reaches the window: the window's means of COLUMNS
-    (those that no run has left out); None if no run reaches it."""
-    means = run_window_means(runs, window)
+def updates_table(runs: Sequence[RunCurves], means: dict, window: tuple[int, int] = WINDOW) -> str | None:
+    """A markdown table, a row per run in `means` (`run_window_means(runs, window)`: those that
+    reach the window): the window's means of COLUMNS (those that no run has left out) and the
+    run's final reward; None if no run reaches it."""
     if not means:
         return None
     shown = [c for c in COLUMNS if any(not math.isnan(m[c]) for m in means.values())]
@@ -83,11 +83,10 @@ def updates_table(runs: Sequence[RunCurves], window: tuple[int, int] = WINDOW) -
     )
 
 
-def kl_table(runs: Sequence[RunCurves], window: tuple[int, int] = WINDOW) -> str | None:
-    """A markdown table, a row per task and a column per policy (in the runs' order): the
-    window's mean approx_kl / clip_fraction, the measure of how far each update moved the
-    policy; None if no run reaches the window."""
-    means = run_window_means(runs, window)
+def kl_table(means: dict, window: tuple[int, int] = WINDOW) -> str | None:
+    """A markdown table, a row per task and a column per policy (in the runs' order) of `means`
+    (`run_window_means`): the window's mean approx_kl / clip_fraction, the measure of how far
+    each update moved the policy; None if no run reaches the window."""
     if not means:
         return None
     envs = list(dict.fromkeys(env for env, _ in means))
