@@ -50,6 +50,9 @@ POLICIES = ("pi", "mlp", "scn", "linear", "nonlinear", "lstm")
 ALGORITHMS = ("ppo", "acktr")
 """`ppo` (pi_jax.learners.ppo: clipped surrogate, Adam, epochs of minibatches) or `acktr` (pi_jax.learners.acktr:
 one K-FAC natural-gradient step per rollout, in a trust region)."""
+ALGORITHM_PRESETS = {"ppo": "paper", "acktr": "acktr"}
+"""Each learner's own preset (configs/NAME.yaml): what `train.py --algo` starts from without
+--config, and what a report's labels count as that learner's defaults."""
 VALUE_FITS = ("joint", "separate")
 """ACKTR's two ways of training the value network (`Config.value_fit`)."""
 POLICY_BRANCHES: dict[str, tuple[str, ...]] = {

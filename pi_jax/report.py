@@ -18,7 +18,7 @@ a column of its own in the CSV, in parentheses in the markdown)
 and counts, metric by metric, the tasks on which PI beats SCN and MLP in both.
 In the markdown table, PI's value is in bold where it beats every other policy shown.
 Runs of one policy whose configs differ (an ablation) are labelled by the keys they change,
-"pi[lstm_layers=2]" (`with_variant_labels`).
+"pi[lstm_layers=2]", or by the preset they equal, "pi[balanced]" (`with_variant_labels`).
 `--readme FILE` (as often as needed) copies the new tables into FILE's generated blocks
 (pi_jax.analysis.generated_blocks), so that a document's results are always the report's.
 

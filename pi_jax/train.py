@@ -30,10 +30,6 @@ from pi_jax.run.supervisor import (
     supervise,
 )
 
-DEFAULT_PRESET = "paper"
-ALGORITHM_PRESETS = {"ppo": "paper", "acktr": "acktr"}
-"""The preset `--algo` starts from when no --config is given."""
-
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -114,7 +110,7 @@ def requested_values(args: argparse.Namespace) -> dict:
 
 def config_from_args(args: argparse.Namespace) -> config_lib.Config:
     """The preset, then the flags, then --set overrides; validated once."""
-    preset = args.config or ALGORITHM_PRESETS.get(args.algo, DEFAULT_PRESET)
+    preset = args.config or config_lib.ALGORITHM_PRESETS.get(args.algo, config_lib.ALGORITHM_PRESETS["ppo"])
     return config_lib.from_dict(requested_values(args), base=config_lib.load(preset))
 
 

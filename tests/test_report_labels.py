@@ -5,14 +5,16 @@ import pathlib
 
 import numpy as np
 
+from pi_jax import config as config_lib
 from pi_jax.analysis.curves import POLICY_COLOURS, colours
 from pi_jax.analysis.runs import RunCurves, label_parts, policy_label, with_variant_labels
 from pi_jax.analysis.tables import table_rows
 from pi_jax.config import Config
 
 
-def run(policy="pi", algorithm="ppo", final=100.0, **config):
-    cfg = Config().replace(policy=policy, algorithm=algorithm, **config)
+def run(policy="pi", algorithm="ppo", final=100.0, preset=None, **config):
+    base = config_lib.load(preset) if preset else Config()
+    cfg = base.replace(policy=policy, algorithm=algorithm, **config)
     rewards = {1: final, 2: final}
     return RunCurves(
         pathlib.Path(f"{cfg.env}-{policy}"),
@@ -56,6 +58,28 @@ def test_a_tasks_own_default_is_not_a_variant():
 def test_a_key_every_run_of_a_label_shares_is_not_a_variant():
     runs = [run(algorithm="acktr", learning_rate=0.25), run(algorithm="acktr", learning_rate=0.25, lstm_layers=2)]
     assert [r.policy for r in with_variant_labels(runs)] == ["pi/acktr", "pi/acktr[lstm_layers=2]"]
+
+
+def test_a_run_of_a_named_preset_is_labelled_by_its_name():
+    """Each learner's own preset (paper, acktr) keeps the plain label; another preset's runs are
+    named by it, not by the many keys it changes (acktr_cont changes eleven of acktr's)."""
+    runs = [
+        run(preset="paper"),
+        run(preset="balanced"),
+        run(preset="balanced", lstm_layers=2),
+        run(algorithm="acktr", preset="acktr"),
+        run(algorithm="acktr", preset="acktr_cont"),
+        run("mlp", algorithm="acktr", preset="acktr_cont"),
+    ]
+    assert [r.policy for r in with_variant_labels(runs)] == [
+        "pi",
+        "pi[balanced]",
+        "pi[lstm_learning_rate_scale=0.3,lstm_layers=2]",
+        "pi/acktr",
+        "pi/acktr[acktr_cont]",
+        "mlp/acktr",  # the only mlp/acktr: nothing to tell apart
+    ]
+    assert [r.policy for r in with_variant_labels(runs[1:3])] == ["pi", "pi[lstm_layers=2]"]
 
 
 def test_a_lone_run_keeps_its_label_whatever_its_config():

@@ -10,6 +10,7 @@ once its first episode has ended).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import pathlib
@@ -18,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from pi_jax import config as config_lib
 from pi_jax.config import PAPER_TASKS, POLICIES, Config, ConfigError, as_run, is_brax_task, paper_task
 from pi_jax.run.directory import load_run_config, read_metrics
 
@@ -170,30 +172,57 @@ def _value_text(value: Any) -> str:
     return f"{value:g}" if isinstance(value, float) else str(value)
 
 
-def _changed_keys(config: Config) -> dict[str, Any]:
-    """{key: value} where the config leaves its task's defaults (`as_run`: swimmer's default
-    backend is `generalized`), keys of NOT_A_VARIANT aside."""
-    defaults = as_run(Config().replace(env=config.env))
+@functools.cache
+def _preset(name: str, env: str) -> Config:
+    """configs/NAME.yaml as it runs on `env` (`as_run`)."""
+    return as_run(config_lib.load(name).replace(env=env))
+
+
+def _differences(config: Config, reference: Config) -> dict[str, Any]:
+    """{key: config's value} where it differs from `reference`, keys of NOT_A_VARIANT aside."""
     return {
         f.name: getattr(config, f.name)
         for f in dataclasses.fields(Config)
-        if f.name not in NOT_A_VARIANT and getattr(config, f.name) != getattr(defaults, f.name)
+        if f.name not in NOT_A_VARIANT and getattr(config, f.name) != getattr(reference, f.name)
     }
+
+
+def _changed_keys(config: Config) -> dict[str, Any]:
+    """{key: value} where the config leaves its learner's own preset (`ALGORITHM_PRESETS`: paper
+    for PPO, acktr for ACKTR) on its task (`as_run`: swimmer's default backend is `generalized`)."""
+    return _differences(config, _preset(config_lib.ALGORITHM_PRESETS[config.algorithm], config.env))
+
+
+def preset_name(config: Config) -> str | None:
+    """The preset (configs/NAME.yaml) of the config's learner that it equals on every key that can
+    make a variant (`balanced`, `acktr_cont`), or None."""
+    for name in sorted(path.stem for path in config_lib.CONFIG_DIR.glob("*.yaml")):
+        try:
+            preset = _preset(name, config.env)
+        except ConfigError:  # a user's unfinished preset names no run
+            continue
+        if preset.algorithm == config.algorithm and not _differences(config, preset):
+            return name
+    return None
 
 
 def with_variant_labels(runs: Sequence[RunCurves]) -> list[RunCurves]:
     """Runs of one policy label whose configs differ (an ablation: `pi` and `pi` with
-    lstm_layers=2) get the keys where they leave their task's defaults and the other runs of
-    the label do not all agree, "pi[lstm_layers=2]", so that each has its own column and curve;
-    a run at the defaults keeps the plain label, and so does a key every run of the label shares
-    (ACKTR's learning rate)."""
+    lstm_layers=2) get their own label, column and curve: the name of the preset the run was
+    trained with where it equals one ("pi[balanced]", "pi/acktr[acktr_cont]"), else the keys where
+    it leaves its learner's preset and the other runs of the label do not all agree
+    ("pi[lstm_layers=2]"). A run at its learner's preset keeps the plain label, and so does a key
+    every run of the label shares (a whole report under `balanced` reads "pi")."""
     changes = [None if run.config is None else _changed_keys(run.config) for run in runs]
     labelled = []
     for run, changed in zip(runs, changes):
         group = [c for other, c in zip(runs, changes) if other.policy == run.policy and c is not None]
         shown = [k for k, v in (changed or {}).items() if any(c.get(k) != v for c in group)]
-        variant = ",".join(f"{k}={_value_text(changed[k])}" for k in shown)
-        labelled.append(dataclasses.replace(run, policy=f"{run.policy}[{variant}]") if variant else run)
+        if not shown:
+            labelled.append(run)
+            continue
+        variant = preset_name(run.config) or ",".join(f"{k}={_value_text(changed[k])}" for k in shown)
+        labelled.append(dataclasses.replace(run, policy=f"{run.policy}[{variant}]"))
     return labelled
 
 
