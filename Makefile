@@ -35,7 +35,7 @@ lint: setup
 
 # The results: the reports of the committed runs (docs/gym, docs/balanced: PI under the balanced
 # preset beside the paper preset's SCN and MLP, docs/presets: both presets' PI together, docs/table1,
-# docs/acktr, docs/ablations, docs/diagnosis: issue 28's short runs, compared over their updates 75-100,
+# docs/acktr, docs/acktr_gym (both ACKTR presets beside PPO on Hopper-v5 and HalfCheetah-v5), docs/ablations, docs/diagnosis: issue 28's short runs, compared over their updates 75-100,
 # and the Gymnasium tasks' bench: docs/gymnasium-tasks.md),
 # their tables copied into the generated blocks of README.md (Table 1 on both sets of tasks) and of
 # docs/results.md (every campaign); tests/test_generated_blocks.py checks them. A Gymnasium cell
@@ -45,6 +45,8 @@ DIAGNOSIS = $(wildcard results/diagnosis/*)
 evaluated = $(patsubst %/eval.json,%,$(wildcard $(1)/eval.json))
 GYM = $(call evaluated,results/gym/*)
 BALANCED = $(call evaluated,results/balanced/*-pi)
+ACKTR_GYM = $(call evaluated,results/acktr_gym/*) $(call evaluated,results/acktr_cont/*)
+PPO_OF_ACKTR_GYM = $(filter %/Hopper-v5-pi %/Hopper-v5-mlp %/HalfCheetah-v5-pi %/HalfCheetah-v5-mlp,$(GYM))
 BENCH = docs/results/bench-2026-12-18-gymnasium
 BENCH_TASKS = hopper walker2d halfcheetah
 results: setup
@@ -57,6 +59,7 @@ results: setup
 	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme README.md --readme docs/results.md --readme docs/stability.md
 	$(BIN)/python -m pi_jax.report results/table1/brax-hopper-pi results/table1/brax-hopper-mlp results/acktr/* \
 		--out docs/acktr --readme docs/results.md
+	$(if $(strip $(ACKTR_GYM)),$(BIN)/python -m pi_jax.report $(PPO_OF_ACKTR_GYM) $(ACKTR_GYM) --out docs/acktr_gym)
 	$(foreach d,$(DIAGNOSIS),$(BIN)/python -m pi_jax.report $(d)/* --updates 75-100 --out docs/diagnosis/$(notdir $(d)) \
 		--readme docs/stability.md;)
 	$(if $(ABLATIONS),$(BIN)/python -m pi_jax.report results/table1/brax-hopper-pi results/table1/brax-walker2d-pi $(ABLATIONS) \

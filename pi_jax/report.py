@@ -12,7 +12,9 @@ scores across tasks: IQM, mean and P(PI > rival) with stratified-bootstrap CIs;
 pi_jax.analysis.aggregate_report), DIR/evaluation.md where runs have an eval.json (each run's
 evaluation, branch by branch; pi_jax.analysis.evaluation_report), DIR/updates.md (how large the
 updates of FIRST-LAST were, default 200-600: KL, clipping, each branch's update; pi_jax.analysis.update_sizes),
-DIR/kl.md (their KL and clipping alone, a column per policy), and prints the tables and any notes.
+DIR/kl.md (their KL and clipping alone, a column per policy), DIR/learners.md where a policy has
+runs under PPO and another learner (each as a share of PPO's; pi_jax.analysis.learners), and prints
+the tables and any notes.
 `--paper` adds the paper's Table-1 value after each of ours (pi_jax/data/paper_table1.csv:
 a column of its own in the CSV, in parentheses in the markdown)
 and counts, metric by metric, the tasks on which PI beats SCN and MLP in both.
@@ -84,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
             args.run_dirs, args.out, paper=args.paper, smooth=smooth, band=args.band, update_window=update_window
         )
         tables = {result["markdown"]} | ({pathlib.Path(args.out) / "aggregate.md"} if result["aggregates"] else set())
-        tables |= {result[name] for name in ("evaluation", "updates", "kl") if result[name]}
+        tables |= {result[name] for name in ("evaluation", "updates", "kl", "learners") if result[name]}
         refreshed = {document: generated_blocks.refresh(document, tables) for document in args.readme}
     except UserError as error:
         exit_with_error(parser, error)
@@ -101,6 +103,9 @@ def main(argv: list[str] | None = None) -> int:
         written.append(result["evaluation"])
     if result["updates"]:
         written += [result["updates"], result["kl"]]
+    if result["learners"]:
+        print(result["learners"].read_text(), end="")
+        written.append(result["learners"])
     print("written: " + ", ".join(map(str, written)))
     for document, blocks in refreshed.items():
         print(f"refreshed in {document}: " + ", ".join(blocks))

@@ -13,6 +13,7 @@ from typing import Any
 from pi_jax.analysis.aggregate_report import write_aggregates
 from pi_jax.analysis.curves import colours, plot_learning_curves
 from pi_jax.analysis.evaluation_report import write_evaluation
+from pi_jax.analysis.learners import learners_table
 from pi_jax.analysis.peers import peers_table
 from pi_jax.analysis.random_scores import RANDOM_SCORES
 from pi_jax.analysis.runs import in_table_order, load_run, policy_order, version_notes, with_variant_labels
@@ -31,7 +32,8 @@ def write_report(
 ) -> dict[str, Any]:
     """Writes learning_curves.png, table1.md, table1.csv and (where the runs allow, see
     pi_jax.analysis.aggregate_report) aggregate.md and aggregate.png, evaluation.md (where a run has
-    an eval.json) and updates.md and kl.md (where a run is long enough, pi_jax.analysis.update_sizes) to
+    an eval.json), updates.md and kl.md (where a run is long enough, pi_jax.analysis.update_sizes) and
+    learners.md (where a policy has runs under PPO and another learner, pi_jax.analysis.learners) to
     `out_dir`; returns paths, table,
     aggregates and notes (`claims`: PI against SCN and MLP, task by task, beside the paper's
     with `paper`; `peers`: with `paper`, the Gymnasium tasks at 1M steps beside published PPO).
@@ -64,6 +66,9 @@ def write_report(
     if updates:
         (out_dir / "updates.md").write_text(updates)
         (out_dir / "kl.md").write_text(kl_table(means, update_window))
+    learners = learners_table(runs)
+    if learners:
+        (out_dir / "learners.md").write_text(learners)
     window = plot_learning_curves(runs, out_dir / "learning_curves.png", smooth, band)
     policies = sorted(dict.fromkeys(r.policy for r in runs), key=policy_order)
     aggregates, aggregate_notes = write_aggregates(
@@ -85,5 +90,6 @@ def write_report(
         "peers": peers,
         "updates": out_dir / "updates.md" if updates else None,
         "kl": out_dir / "kl.md" if updates else None,
+        "learners": out_dir / "learners.md" if learners else None,
         "notes": notes,
     }
