@@ -55,7 +55,7 @@ results: setup
 	$(if $(GYM),$(BIN)/python -m pi_jax.report $(GYM) --paper --out docs/gym --readme README.md --readme docs/results.md)
 	$(if $(BALANCED),$(BIN)/python -m pi_jax.report $(BALANCED) $(filter %-scn %-mlp,$(GYM)) --paper --out docs/balanced \
 		--readme README.md --readme docs/results.md)
-	$(if $(BALANCED),$(BIN)/python -m pi_jax.report $(GYM) $(BALANCED) --out docs/presets --readme README.md)
+	$(if $(BALANCED),$(BIN)/python -m pi_jax.report $(GYM) $(BALANCED) --out docs/presets --readme README.md --readme docs/results.md)
 	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme README.md --readme docs/results.md --readme docs/stability.md
 	$(BIN)/python -m pi_jax.report results/table1/brax-hopper-pi results/table1/brax-hopper-mlp results/acktr/* \
 		--out docs/acktr --readme docs/results.md
