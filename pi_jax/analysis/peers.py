@@ -84,7 +84,7 @@ def peers_table(runs: Sequence[RunCurves]) -> str | None:
     return (
         "\n".join(table_lines(header, rows))
         + "\n\nOurs: the training return at 1M env steps (mean over the last 50k steps before it, then "
-        "mean ± std over seeds), PPO with the paper's settings. Peers: PPO after 1M steps on the task's "
+        "mean ± std over seeds), PPO as each run's config.yaml sets it. Peers: PPO after 1M steps on the task's "
         "earlier version (in parentheses) in C MuJoCo; CleanRL's over seeds with its defaults, the RL "
         "Zoo's over the episodes of one agent with tuned settings, its policy deterministic "
         "(pi_jax/data/peer_ppo_scores.csv).\n"
