@@ -13,7 +13,7 @@ import pytest
 from conftest import error_line
 
 import pi_jax
-from pi_jax.run.experiment import train
+from pi_jax.run.experiment import run_segments, train
 from pi_jax.train import main as train_main
 
 pytestmark = pytest.mark.slow  # trains the tiny config, in-process and as subprocesses
@@ -46,6 +46,23 @@ def test_interrupt_and_resume_equals_one_go_bitwise(tiny_run, resumed_run):
         for name, value in metrics.items():
             assert summary["per_seed"][seed][name] == pytest.approx(value, rel=1e-12)
     assert sorted(int(p.name) for p in (run_dir / "checkpoints").iterdir() if p.name.isdigit()) == [2, 4]
+    # Each process's part is kept: the times add up, the rate is the last part's.
+    assert [(s["first_update"], s["last_update"]) for s in summary["segments"]] == [(1, 2), (3, 4)]
+    assert [(s["first_update"], s["last_update"]) for s in one_go_summary["segments"]] == [(1, 4)]
+    for key in ("wall_seconds", "compile_seconds"):
+        assert summary[key] == pytest.approx(sum(s[key] for s in summary["segments"]))
+    assert summary["env_steps_per_second"] == summary["segments"][-1]["env_steps_per_second"]
+
+
+def test_a_summary_from_before_segments_counts_as_one():
+    this = {"first_update": 11, "last_update": 20, "wall_seconds": 5.0}
+    legacy = {"updates": 10, "wall_seconds": 7.0, "compile_seconds": 2.0, "env_steps_per_second": 9.0, "mean": {}}
+    assert run_segments(legacy, this) == [
+        {"last_update": 10, "wall_seconds": 7.0, "compile_seconds": 2.0, "env_steps_per_second": 9.0},
+        this,
+    ]
+    assert run_segments({"segments": [{"first_update": 1}]}, this) == [{"first_update": 1}, this]
+    assert run_segments(None, this) == run_segments({"status": "interrupted"}, this) == [this]
 
 
 @pytest.fixture
@@ -115,6 +132,7 @@ def test_resume_from_an_older_checkpoint_past_a_damaged_one(copy_of_run, tiny_ru
     assert without_wall_seconds(copy_of_run / "metrics.csv") == without_wall_seconds(one_go_dir / "metrics.csv")
     summary = json.loads((copy_of_run / "summary.json").read_text())
     assert summary["status"] == "completed" and summary["latest_checkpoint"] == 4
+    assert [(s["first_update"], s["last_update"]) for s in summary["segments"]] == [(1, 2), (3, 4), (3, 4)]
     for seed, metrics in one_go_summary["per_seed"].items():  # rows after update 2 counted once
         assert summary["per_seed"][seed]["average_reward"] == pytest.approx(metrics["average_reward"], rel=1e-12)
     # The damaged checkpoint is kept aside, not deleted; the new one reads back.

@@ -325,11 +325,41 @@ def run_chunks(run: Run, chunk, start: float, stop_after_updates: int | None, pr
         )
 
 
+SEGMENT_TIMES = ("wall_seconds", "compile_seconds", "env_steps_per_second")
+
+
+def run_segments(previous: dict | None, this: dict[str, Any]) -> list[dict[str, Any]]:
+    """Each process's part of a run, oldest first: those that `previous` (the summary.json that a
+    resumed run's last process wrote; None for a new run) recorded, then `this`. A summary
+    written before pi_jax recorded segments counts as one that ends at its `updates`."""
+    if not previous:
+        return [this]
+    if "segments" in previous:
+        return [*previous["segments"], this]
+    if "updates" not in previous:
+        return [this]
+    legacy = {"last_update": previous["updates"], **{k: previous[k] for k in SEGMENT_TIMES if k in previous}}
+    return [legacy, this]
+
+
 def summarise(run: Run, start: float, compile_seconds: float, lstm_loops: lstm_path.Choice | None) -> dict[str, Any]:
-    """summary.json: the run's status, totals, versions and the Table-1 metrics."""
+    """summary.json: the run's status, totals, versions and the Table-1 metrics.
+
+    A resumed run is trained in segments, one per process (`segments`: each one's updates and
+    times). `wall_seconds` and `compile_seconds` add up every segment; `env_steps_per_second` is
+    the last segment's, since segments may run on different machines."""
     config = run.config
     first = jax.tree.map(lambda x: x[0], run.state.params)
     steps = run.run_updates * config.steps_per_update * config.seeds
+    resumed_from = run.done_updates - run.run_updates
+    this = {
+        "first_update": resumed_from + 1,
+        "last_update": run.done_updates,
+        "wall_seconds": time.perf_counter() - start,
+        "compile_seconds": compile_seconds,
+        "env_steps_per_second": steps / run.run_seconds if run.run_seconds > 0 else math.nan,
+    }
+    segments = run_segments(read_summary(run.run_dir) if resumed_from > 0 else None, this)
     return {
         "status": run.status,
         "env": config.env,
@@ -340,9 +370,10 @@ def summarise(run: Run, start: float, compile_seconds: float, lstm_loops: lstm_p
         "seeds": list(range(1, config.seeds + 1)),
         "updates": run.done_updates,
         "env_steps_per_seed": run.done_updates * config.steps_per_update,
-        "wall_seconds": time.perf_counter() - start,
-        "compile_seconds": compile_seconds,
-        "env_steps_per_second": steps / run.run_seconds if run.run_seconds > 0 else math.nan,
+        "wall_seconds": sum(segment.get("wall_seconds", 0.0) for segment in segments),
+        "compile_seconds": sum(segment.get("compile_seconds", 0.0) for segment in segments),
+        "env_steps_per_second": this["env_steps_per_second"],
+        "segments": segments,
         "peak_memory_mb": peak_memory_mb(),
         "versions": versions.installed(),
         "param_counts": {
