@@ -51,17 +51,14 @@ def learners_table(runs: Sequence[RunCurves]) -> str | None:
     if not pairs:
         return None
     stats = seed_stats(runs)
+    shares = shares_of_ppo(pairs, stats)
 
-    def cells(env: str, label: str, ppo: str | None) -> list[str]:
+    def cells(env: str, label: str) -> list[str]:
         row = []
         for metric in METRICS:
             mean, std, n, _ = stats[(env, metric, label)]
-            row.append(f"{mean:.1f} ± {std:.1f}" if n else "")
-            if ppo is None:
-                row.append("")
-            else:
-                share = share_of_ppo(mean, stats[(env, metric, ppo)][0])
-                row.append("" if math.isnan(share) else f"{share:.0%}")
+            share = shares.get((env, metric, label), math.nan)
+            row += [f"{mean:.1f} ± {std:.1f}" if n else "", "" if math.isnan(share) else f"{share:.0%}"]
         return row
 
     rows, shown = [], set()
@@ -69,28 +66,38 @@ def learners_table(runs: Sequence[RunCurves]) -> str | None:
         ppo = _ppo_label(label)
         if (env, ppo) not in shown:
             shown.add((env, ppo))
-            rows.append([env, ppo, *cells(env, ppo, None)])
-        rows.append([env, label, *cells(env, label, ppo)])
+            rows.append([env, ppo, *cells(env, ppo)])
+        rows.append([env, label, *cells(env, label)])
     header = ["task", "run"] + [f"{short} {part}" for short in METRICS.values() for part in ("reward", "vs PPO")]
     return (
         "\n".join(table_lines(header, rows))
         + "\n\n"
-        + "".join(f"{line}\n\n" for line in similar_counts(pairs, stats))
+        + "".join(f"{line}\n\n" for line in similar_counts(pairs, shares))
         + "`vs PPO`: the mean over seeds as a share of the same policy's PPO run on the task (a dash where "
         "PPO's mean is not positive); mean ± std over seeds (pi_jax/analysis/learners.py).\n"
     )
 
 
-def similar_counts(pairs: Sequence[tuple[str, str]], stats: dict) -> list[str]:
-    """One line per learner label: the tasks on which its final reward is at least SIMILAR of PPO's."""
+def shares_of_ppo(pairs: Sequence[tuple[str, str]], stats: dict) -> dict[tuple[str, str, str], float]:
+    """{(task, metric, label): share_of_ppo of its mean} for each pair and metric of METRICS; stats
+    is `seed_stats`' {(task, metric, label): (mean, std, n, ...)}."""
+    return {
+        (env, metric, label): share_of_ppo(stats[(env, metric, label)][0], stats[(env, metric, _ppo_label(label))][0])
+        for env, label in pairs
+        for metric in METRICS
+    }
+
+
+def similar_counts(pairs: Sequence[tuple[str, str]], shares: dict[tuple[str, str, str], float]) -> list[str]:
+    """One line per learner label: the tasks on which its final reward is at least SIMILAR of PPO's
+    (shares: `shares_of_ppo`)."""
     lines = []
     for label in sorted(dict.fromkeys(label for _, label in pairs), key=policy_order):
-        shares = [
-            share_of_ppo(stats[(env, "final_reward", label)][0], stats[(env, "final_reward", _ppo_label(label))][0])
+        measured = [
+            share
             for env, other in pairs
-            if other == label
+            if other == label and not math.isnan(share := shares[(env, "final_reward", label)])
         ]
-        measured = [s for s in shares if not math.isnan(s)]
         if measured:
             lines.append(
                 f"final reward of {label} at least {SIMILAR:.0%} of {_ppo_label(label)}'s (PPO's): "
