@@ -9,6 +9,7 @@ calls after 2 (`pi_jax.bench.best_time`), and the paused processes are continued
 parameters both layouts reach from the same initial state are compared.
 """
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -27,6 +28,23 @@ UPDATES = 2
 LAYOUTS = ("map", "vmap")
 
 
+@contextlib.contextmanager
+def others_paused():
+    """Every other pi_jax process on the machine (a campaign's sweep and its training process)
+    stopped with SIGSTOP inside the block, continued with SIGCONT after it."""
+    listed = subprocess.run(["pgrep", "-f", "pi_jax|submitit"], capture_output=True, text=True).stdout
+    paused = [int(pid) for pid in listed.split() if int(pid) != os.getpid()]
+    print(f"pausing {len(paused)} processes", flush=True)
+    for pid in paused:
+        os.kill(pid, signal.SIGSTOP)
+    try:
+        yield
+    finally:
+        for pid in paused:
+            os.kill(pid, signal.SIGCONT)
+        print("continued", flush=True)
+
+
 def compiled(env: str, layout: str):
     config = as_run(load("paper").replace(env=env, policy="pi", seeds=5, updates_per_chunk=UPDATES))
     config = config.replace(rollout_batching=layout)
@@ -43,12 +61,7 @@ def fresh_state(program):
 
 def main(envs: list[str]) -> None:
     programs = {(env, layout): compiled(env, layout) for env in envs for layout in LAYOUTS}
-    listed = subprocess.run(["pgrep", "-f", "pi_jax|submitit"], capture_output=True, text=True).stdout
-    paused = [int(pid) for pid in listed.split() if int(pid) != os.getpid()]
-    print(f"pausing {len(paused)} processes", flush=True)
-    for pid in paused:
-        os.kill(pid, signal.SIGSTOP)
-    try:
+    with others_paused():
         time.sleep(2)
         for _ in range(2):
             for (env, layout), (config, program, chunk) in programs.items():
@@ -56,10 +69,6 @@ def main(envs: list[str]) -> None:
                 seconds, _ = best_time(call, fresh_state(program), jnp.int32(UPDATES))
                 rate = UPDATES * config.steps_per_update * config.seeds / seconds
                 print(f"{env} {layout}: {rate:,.0f} env steps/s ({seconds / UPDATES:.2f} s/update)", flush=True)
-    finally:
-        for pid in paused:
-            os.kill(pid, signal.SIGCONT)
-        print("continued", flush=True)
     for env in envs:
         params = [
             jax.tree.leaves(jax.device_get(chunk(fresh_state(program), jnp.int32(UPDATES))[0].params))

@@ -7,14 +7,11 @@ For the task as defined (MuJoCo's 100 iterations) and at each cap: the one-step 
 Gymnasium over 300 transitions it visits (`pi_jax.tasks.gymnasium_check`, seed 0; obs and qvel, max
 and median), then physics-only env steps/s of 32 envs on one device, as
 `docs/results/bench-2026-12-17-gymnasium/physics_variants.py` times it. The rates are taken with
-every other pi_jax process on the machine (a campaign) paused by SIGSTOP and continued after.
+every other pi_jax process on the machine (a campaign) paused (`layout_ab.others_paused`).
 """
 
 import importlib.util
-import os
 import pathlib
-import signal
-import subprocess
 import sys
 import warnings
 
@@ -22,10 +19,19 @@ from pi_jax.tasks import gymnasium_check
 from pi_jax.tasks.envs import Env
 
 warnings.simplefilter("ignore")
-VARIANTS_SCRIPT = pathlib.Path(__file__).parent.parent / "bench-2026-12-17-gymnasium/physics_variants.py"
-_spec = importlib.util.spec_from_file_location("variants", VARIANTS_SCRIPT)
-variants = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(variants)
+RESULTS = pathlib.Path(__file__).parent.parent
+
+
+def script(name: str, path: pathlib.Path):
+    """A sibling measurement script, imported as a module (docs/results is no package)."""
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+variants = script("variants", RESULTS / "bench-2026-12-17-gymnasium/physics_variants.py")
+layout_ab = script("layout_ab", RESULTS / "bench-2026-12-18-layout/layout_ab.py")
 
 
 def capped_env(task: str, iterations: int | None) -> Env:
@@ -43,19 +49,10 @@ def main(task: str, caps: list[int]) -> None:
         errors = gymnasium_check.errors(transitions, gymnasium_check.mjx_one_steps(env.brax_env, transitions))
         text = ", ".join(f"{q} {errors[q].max:.1e} / {errors[q].median:.0e}" for q in ("obs", "reward", "qvel"))
         print(f"{task}, iterations {iterations or 'as defined'}: max / median |difference|: {text}", flush=True)
-    listed = subprocess.run(["pgrep", "-f", "pi_jax|submitit"], capture_output=True, text=True).stdout
-    paused = [int(pid) for pid in listed.split() if int(pid) != os.getpid()]
-    print(f"pausing {len(paused)} processes", flush=True)
-    for pid in paused:
-        os.kill(pid, signal.SIGSTOP)
-    try:
+    with layout_ab.others_paused():
         for iterations in settings:
             rate = variants.rate(capped_env(task, iterations))
             print(f"{task}, iterations {iterations or 'as defined'}: {rate:,.0f} env steps/s", flush=True)
-    finally:
-        for pid in paused:
-            os.kill(pid, signal.SIGCONT)
-        print("continued", flush=True)
 
 
 if __name__ == "__main__":
