@@ -25,6 +25,7 @@ from pi_jax.config import as_run, load
 from pi_jax.run.experiment import build_program, seed_keys
 
 UPDATES = 2
+SEEDS = 5
 LAYOUTS = ("map", "vmap")
 
 
@@ -45,18 +46,19 @@ def others_paused():
         print("continued", flush=True)
 
 
+def fresh_state(program):
+    """The initial state of seeds 1..SEEDS, placed on the program's devices (every call the same)."""
+    return program.place(program.init(seed_keys(SEEDS)))
+
+
 def compiled(env: str, layout: str):
-    config = as_run(load("paper").replace(env=env, policy="pi", seeds=5, updates_per_chunk=UPDATES))
+    config = as_run(load("paper").replace(env=env, policy="pi", seeds=SEEDS, updates_per_chunk=UPDATES))
     config = config.replace(rollout_batching=layout)
     program = build_program(config)
     start = time.perf_counter()
-    chunk = program.chunk.lower(program.place(program.init(seed_keys(5))), jnp.int32(UPDATES)).compile()
+    chunk = program.chunk.lower(fresh_state(program), jnp.int32(UPDATES)).compile()
     print(f"{env} {layout}: compiled in {time.perf_counter() - start:.0f} s", flush=True)
     return config, program, chunk
-
-
-def fresh_state(program):
-    return program.place(program.init(seed_keys(5)))
 
 
 def main(envs: list[str]) -> None:
@@ -72,7 +74,7 @@ def main(envs: list[str]) -> None:
     for env in envs:
         params = [
             jax.tree.leaves(jax.device_get(chunk(fresh_state(program), jnp.int32(UPDATES))[0].params))
-            for config, program, chunk in (programs[(env, layout)] for layout in LAYOUTS)
+            for _, program, chunk in (programs[(env, layout)] for layout in LAYOUTS)
         ]
         equal = all(np.array_equal(a, b) for a, b in zip(*params))
         largest = max(float(np.max(np.abs(a - b))) for a, b in zip(*params))

@@ -43,15 +43,14 @@ def capped_env(task: str, iterations: int | None) -> Env:
 
 def main(task: str, caps: list[int]) -> None:
     transitions = gymnasium_check.visited_transitions(task, 300, seed=0)
-    settings = [None, *caps]
-    for iterations in settings:
-        env = capped_env(task, iterations)
+    envs = {iterations: capped_env(task, iterations) for iterations in [None, *caps]}
+    for iterations, env in envs.items():
         errors = gymnasium_check.errors(transitions, gymnasium_check.mjx_one_steps(env.brax_env, transitions))
         text = ", ".join(f"{q} {errors[q].max:.1e} / {errors[q].median:.0e}" for q in ("obs", "reward", "qvel"))
         print(f"{task}, iterations {iterations or 'as defined'}: max / median |difference|: {text}", flush=True)
     with layout_ab.others_paused():
-        for iterations in settings:
-            rate = variants.rate(capped_env(task, iterations))
+        for iterations, env in envs.items():
+            rate = variants.rate(env)
             print(f"{task}, iterations {iterations or 'as defined'}: {rate:,.0f} env steps/s", flush=True)
 
 
