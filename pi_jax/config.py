@@ -138,7 +138,11 @@ class Config:
     algorithm: str = "ppo"
     """The learner, one of `ALGORITHMS`; acting, GAE and normalisation are the same for both."""
     seeds: int = 5
-    """Number of seeds; seeds 1..seeds are trained together, vmapped."""
+    """Number of seeds; seeds `first_seed`..`first_seed + seeds - 1` are trained together, vmapped."""
+    first_seed: int = 1
+    """The first seed's number (seed s starts from PRNGKey(s)). Seeds 3-4 of a 5-seed cell, trained
+    apart (`first_seed: 3`, `seeds: 2`), are the same seeds as in the 5-seed run, to float rounding;
+    `python -m pi_jax.merge` joins such runs into one run directory."""
     backend: str = "mjx"
     """brax's physics backend for brax's tasks, one of `BACKENDS` (brax-swimmer runs on `generalized`
     only); Gymnasium's tasks always run on `mjx`."""
@@ -263,6 +267,18 @@ class Config:
     def env_steps_per_seed(self) -> int:
         """Steps actually taken per seed (total_steps rounded up)."""
         return self.num_updates * self.steps_per_update
+
+    @property
+    def seed_numbers(self) -> list[int]:
+        """The seeds this run trains, in the order of the state's seed axis [S]."""
+        return list(range(self.first_seed, self.first_seed + self.seeds))
+
+    def seed_index(self, seed: int) -> int:
+        """Where `seed` sits on the state's seed axis; ConfigError if the run does not train it."""
+        if seed not in self.seed_numbers:
+            last = self.seed_numbers[-1]
+            raise ConfigError(f"seed {seed} is not in this run; it has seeds {self.first_seed} to {last}")
+        return seed - self.first_seed
 
     @property
     def envs_per_minibatch(self) -> int:
@@ -441,6 +457,7 @@ def validated(config: Config) -> Config:
     )
     for name in (
         "seeds",
+        "first_seed",
         "total_steps",
         "num_envs",
         "rollout_length",

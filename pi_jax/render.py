@@ -95,15 +95,15 @@ def play(run_dir, seed: int, step: int | None, branches, episodes: int, determin
     import jax
 
     from pi_jax.evaluation.episodes import play_episodes
-    from pi_jax.evaluation.policy import branch_weights, check_branch, check_seed, load_seeds
+    from pi_jax.evaluation.policy import branch_weights, check_branch, load_seeds
     from pi_jax.models.networks import make_policy
     from pi_jax.tasks.envs import Env
 
     config, step, tree = load_seeds(run_dir, step)
-    check_seed(config, seed)
+    index = config.seed_index(seed)
     for branch in branches:
         check_branch(config.policy, branch)
-    one = jax.tree.map(lambda x: x[seed - 1], tree)
+    one = jax.tree.map(lambda x: x[index], tree)
     env = Env.from_config(config)
     module = make_policy(config, int(one["params"]["log_std"].shape[-1]))
 
@@ -223,7 +223,7 @@ def write_html(path: pathlib.Path, env, played: Episodes) -> None:
 def render(
     run_dir,
     out: str | pathlib.Path,
-    seed: int = 1,
+    seed: int | None = None,
     step: int | None = None,
     branch: str = "all",
     all_branches: bool = False,
@@ -241,11 +241,12 @@ def render(
     check_output(out)
     if out.suffix != ".html":
         check_opengl()
-    from pi_jax.evaluation.policy import check_branch, check_seed, locate
+    from pi_jax.evaluation.policy import check_branch, locate
     from pi_jax.run.directory import load_run_config
 
     config = load_run_config(locate(run_dir, step)[0])  # the cheap checks, before any compile
-    check_seed(config, seed)
+    seed = config.first_seed if seed is None else seed
+    config.seed_index(seed)  # raises for a seed the run does not have
     check_branch(config.policy, branch)
     if all_branches and config.policy not in POLICY_BRANCHES:
         raise RenderError(
@@ -277,7 +278,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m pi_jax.render", description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", help="a run directory, or one checkpoint step folder in it")
     parser.add_argument("--out", required=True, help="the file to write: .mp4, .gif or .html")
-    parser.add_argument("--seed", type=int, default=1, help="which seed's policy (default 1)")
+    parser.add_argument("--seed", type=int, help="which seed's policy (default: the run's first)")
     parser.add_argument("--step", type=int, help="checkpoint update to load (default: latest)")
     parser.add_argument(
         "--branch", default="all", choices=BRANCH_CHOICES, help="the whole policy (all) or one branch alone"

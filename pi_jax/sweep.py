@@ -8,7 +8,9 @@ config, then `eval.json` from `python -m pi_jax.evaluate`. The same command agai
 continues interrupted ones from their latest checkpoint, restarts nothing that finished, and
 refuses (exit 2, before anything runs) a cell whose directory holds a run of another config.
 `--cells PATTERN ...` takes only the cells whose names match (shell-style: `'Walker2d-v5-*'`),
-to run, order or inspect part of a sweep.
+to run, order or inspect part of a sweep. `--seeds 2 --first-seed 3` trains seeds 3-4 of each
+cell, in `<out>/parts/seeds-3-4/`: a cell too long for one sitting trains as such parts, which
+`python -m pi_jax.merge` joins into the cell's directory.
 
 Cells are submitit jobs. `--executor local` (the default) runs them as subprocesses of this
 machine, `--parallel` at a time (default 1: one run already uses every core of a CPU).
@@ -59,6 +61,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--steps", metavar="N", help="env steps per seed of every cell (default: the sweep file's)")
     parser.add_argument("--seeds", type=int, help="seeds per cell (default: the sweep file's)")
     parser.add_argument(
+        "--first-seed",
+        type=int,
+        metavar="S",
+        help="train seeds S.. of each cell, a part to join with python -m pi_jax.merge "
+        "(default out: OUT/parts/seeds-S-LAST)",
+    )
+    parser.add_argument(
         "--executor",
         choices=("local", "slurm"),
         default="local",
@@ -102,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
         slurm = dict(_slurm_option(text) for text in args.slurm)
         if slurm and args.executor != "slurm":
             raise ConfigError("--slurm needs --executor slurm")
-        sweep = load_sweep(args.sweep, out=args.out, steps=steps, seeds=args.seeds)
+        sweep = load_sweep(args.sweep, out=args.out, steps=steps, seeds=args.seeds, first_seed=args.first_seed)
         cells = select_cells(sweep.cells, args.cells)
         for cell in cells:
             check_config(cell)

@@ -43,7 +43,14 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"learner: {', '.join(config_lib.ALGORITHMS)} (default: from the config; without --config, "
         "--algo acktr starts from configs/acktr.yaml)",
     )
-    parser.add_argument("--seeds", type=int, help="train seeds 1..N together (default: from the config)")
+    parser.add_argument("--seeds", type=int, help="train N seeds together (default: from the config)")
+    parser.add_argument(
+        "--first-seed",
+        type=int,
+        metavar="S",
+        help="the first seed's number: --first-seed 3 --seeds 2 trains seeds 3 and 4, as a 5-seed run "
+        "would (default 1; python -m pi_jax.merge joins such runs)",
+    )
     parser.add_argument(
         "--steps",
         metavar="N",
@@ -97,7 +104,13 @@ def build_parser() -> argparse.ArgumentParser:
 def requested_values(args: argparse.Namespace) -> dict:
     """The config keys set on the command line by flags, then by --set."""
     values = {}
-    for flag, key in (("env", "env"), ("policy", "policy"), ("algo", "algorithm"), ("seeds", "seeds")):
+    for flag, key in (
+        ("env", "env"),
+        ("policy", "policy"),
+        ("algo", "algorithm"),
+        ("seeds", "seeds"),
+        ("first_seed", "first_seed"),
+    ):
         if getattr(args, flag) is not None:
             values[key] = getattr(args, flag)
     if args.steps is not None:
@@ -190,9 +203,9 @@ def training_commands(args: argparse.Namespace, run_dir: pathlib.Path) -> Comman
     """The unwatched `train.py` commands of this run (`--stall-min 0`), as the watcher runs them:
     the one asked for (a new run in `run_dir`, or the resume), and the resume that continues it."""
     given = []
-    for flag in ("env", "policy", "algo", "seeds", "steps", "config"):
+    for flag in ("env", "policy", "algo", "seeds", "first_seed", "steps", "config"):
         if getattr(args, flag) is not None:
-            given += [f"--{flag}", str(getattr(args, flag))]
+            given += [f"--{flag.replace('_', '-')}", str(getattr(args, flag))]
     for text in args.overrides:
         given += ["--set", text]
     if args.no_progress:

@@ -24,6 +24,7 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
         (["--env", "pong"], "unknown env 'pong'; valid envs: Hopper-v5, Walker2d-v5"),
         (["--policy", "gru"], "unknown policy 'gru'; valid policies: pi, mlp, scn, linear, nonlinear, lstm"),
         (["--seeds", "0"], "seeds must be at least 1"),
+        (["--first-seed", "0"], "first_seed must be at least 1"),
         (["--steps", "0"], "total_steps must be at least 1"),
         (["--set", "num_envs=24"], "num_envs (24) must be divisible by num_minibatches (32)"),
         (["--set", "learning_rat=1"], "unknown config key 'learning_rat'"),
@@ -58,10 +59,11 @@ def test_the_watcher_runs_the_same_run_unwatched_and_continues_it_with_the_same_
     and is continued after a stall by a --resume with the same flags (no --from-update)."""
     from pi_jax.train import build_parser, choose_run, training_commands
 
-    args = build_parser().parse_args(["--policy", "mlp", "--set", "num_envs=64", "--no-progress"])
+    args = build_parser().parse_args(["--policy", "mlp", "--first-seed", "3", "--set", "num_envs=64", "--no-progress"])
     _, run_dir = choose_run(args)
     new = training_commands(args, run_dir)
-    train = [sys.executable, "-m", "pi_jax.train", "--policy", "mlp", "--set", "num_envs=64", "--no-progress"]
+    train = [sys.executable, "-m", "pi_jax.train", "--policy", "mlp", "--first-seed", "3"]
+    train += ["--set", "num_envs=64", "--no-progress"]
     assert new.fresh and new.first == [*train, "--stall-min", "0", "--run-dir", str(run_dir)]
     assert new.again == [*train, "--stall-min", "0", "--resume", str(run_dir)]
 

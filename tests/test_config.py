@@ -26,6 +26,10 @@ def test_derived_sizes():
     assert c.steps_per_update == 2048
     assert c.num_updates == 3 and c.env_steps_per_seed == 6144
     assert c.envs_per_minibatch == 1
+    part = Config(seeds=2, first_seed=3)
+    assert part.seed_numbers == [3, 4] and part.seed_index(4) == 1 and Config(seeds=2).seed_numbers == [1, 2]
+    with pytest.raises(ConfigError, match="seed 5 is not in this run; it has seeds 3 to 4"):
+        part.seed_index(5)
 
 
 @pytest.mark.parametrize(
@@ -34,6 +38,7 @@ def test_derived_sizes():
         ({"env": "pong"}, "unknown env 'pong'; valid envs: Hopper-v5, Walker2d-v5"),
         ({"policy": "gru"}, "unknown policy 'gru'; valid policies: pi, mlp"),
         ({"seeds": 0}, "seeds must be at least 1"),
+        ({"first_seed": 0}, "first_seed must be at least 1"),
         ({"total_steps": 0}, "total_steps must be at least 1"),
         ({"num_envs": 30}, "num_envs (30) must be divisible by num_minibatches (32)"),
         ({"learning_rate": "fast"}, "config key 'learning_rate' expects float"),

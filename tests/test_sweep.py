@@ -81,6 +81,17 @@ def test_a_union_of_grids_names_every_varied_key_and_each_command_rebuilds_its_c
     assert {c.config.seeds for c in cells} == {3} and {c.config.total_steps for c in cells} == {100_000}
 
 
+def test_first_seed_makes_each_cell_a_part_in_its_own_folder():
+    cells = load_sweep("gym", seeds=2, first_seed=3).cells
+    cell = next(c for c in cells if c.name == "Ant-v5-pi")
+    assert cell.run_dir == pathlib.Path("results/gym/parts/seeds-3-4/Ant-v5-pi")
+    assert cell.config.seed_numbers == [3, 4]
+    args = train_command.build_parser().parse_args(cell.train_args())
+    assert config_lib.as_run(train_command.config_from_args(args)) == cell.config
+    elsewhere = load_sweep("gym", out="/tmp/parts", seeds=1, first_seed=5).cells[0]  # --out: where it says
+    assert elsewhere.run_dir == pathlib.Path("/tmp/parts/Hopper-v5-pi") and elsewhere.config.seed_numbers == [5]
+
+
 def test_the_shipped_sweeps_are_the_papers_table_and_ablations():
     table = load_sweep("table1").cells  # the committed campaign, on brax's tasks
     assert [c.name for c in table[:3]] == ["brax-hopper-pi", "brax-hopper-scn", "brax-hopper-mlp"]

@@ -48,7 +48,7 @@ def single_seed_program(tiny_config):
 
 
 def train_alone(program, config, seed):
-    state = program.init(seed_keys(seed)[seed - 1 :])
+    state = program.init(seed_keys([seed]))
     done = 0
     while done < config.num_updates:
         n = min(config.updates_per_chunk, config.num_updates - done)

@@ -123,9 +123,9 @@ def test_a_resumed_run_keeps_the_metrics_up_to_its_checkpoint(tmp_path):
         ["2", "128", "1"],
         ["2", "128", "2"],
     ]
-    curves = LearningCurves.from_metrics_file(tmp_path, num_seeds=2, last_update=1)
+    curves = LearningCurves.from_metrics_file(tmp_path, seeds=[1, 2], last_update=1)
     np.testing.assert_array_equal(curves.average(), [11.0, 12.0])  # update 2's rows not counted
-    curves = LearningCurves.from_metrics_file(tmp_path, num_seeds=2, last_update=2)
+    curves = LearningCurves.from_metrics_file(tmp_path, seeds=[1, 2], last_update=2)
     np.testing.assert_array_equal(curves.average(), [16.0, 17.0])
     np.testing.assert_array_equal(curves.latest, [21.0, 22.0])
 

@@ -73,7 +73,7 @@ def load_run(run_dir: str | pathlib.Path) -> RunCurves:
     notes = []
     steps = sorted({int(r["env_steps"]) for r in rows})
     seeds = sorted({int(r["seed"]) for r in rows})
-    missing = sorted(set(range(1, config.seeds + 1)) - set(seeds))
+    missing = sorted(set(config.seed_numbers) - set(seeds))
     if missing:
         notes.append(f"{run_dir.name}: no rows for seed(s) {', '.join(map(str, missing))}")
     column = {s: i for i, s in enumerate(steps)}
@@ -159,7 +159,17 @@ def label_parts(label: str) -> tuple[str, str, str]:
 
 
 NOT_A_VARIANT = frozenset(
-    {"env", "policy", "algorithm", "seeds", "total_steps", "updates_per_chunk", "checkpoint_every", "keep_checkpoints"}
+    {
+        "env",
+        "policy",
+        "algorithm",
+        "seeds",
+        "first_seed",
+        "total_steps",
+        "updates_per_chunk",
+        "checkpoint_every",
+        "keep_checkpoints",
+    }
 )
 """Config keys that never name a variant: what the label already says, the run's length (a note
 of its own) and how often it is saved, which do not change what it learns."""

@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pi_jax.evaluation.policy import branch_choices, branch_weights, check_branch, check_seed, load_seeds
+from pi_jax.evaluation.policy import branch_choices, branch_weights, check_branch, load_seeds
 from pi_jax.learners.acting import normalize_observations, policy_mean, step_envs, weighted_mean
 from pi_jax.learners.onpolicy.gaussian import gaussian
 from pi_jax.models.networks import make_policy
@@ -76,11 +76,11 @@ def evaluate(
     """Evaluates the run's saved policies; returns the eval.json content (not written)."""
     config, step, tree = load_seeds(run_dir, step)
     check_branch(config.policy, branch)
-    seeds = list(range(1, config.seeds + 1))
+    seeds = config.seed_numbers
     if seed is not None:
-        check_seed(config, seed)
+        index = config.seed_index(seed)
         seeds = [seed]
-        tree = jax.tree.map(lambda x: x[seed - 1 : seed], tree)
+        tree = jax.tree.map(lambda x: x[index : index + 1], tree)
     evaluator = build_evaluator(config, int(tree["params"]["log_std"].shape[-1]), episodes, deterministic)
     keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.PRNGKey(10_000), s))(np.array(seeds))
     branches = list(branch_choices(config.policy)) if branch == "all" else [branch]

@@ -62,7 +62,8 @@ def evaluate_in_gymnasium(run_dir, episodes: int, seeds: list[int], step: int | 
     task_id = gymnasium_id(config)
     per_seed = {}
     for seed in seeds:
-        one = jax.tree.map(lambda x, i=seed - 1: x[i], tree)
+        index = config.seed_index(seed)
+        one = jax.tree.map(lambda x, i=index: x[i], tree)
         policy = Policy(config, one["params"], one["obs_stats"], step=step)
         returns = policy_returns(policy, task_id, episodes, seed=10_000 * seed)
         per_seed[str(seed)] = {"mean": float(returns.mean()), "std": float(returns.std())}

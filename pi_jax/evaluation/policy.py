@@ -31,6 +31,7 @@ from pi_jax.learners.acting import normalize_observations, policy_mean, weighted
 from pi_jax.models.networks import POLICY_BRANCHES, init_policy, make_policy
 from pi_jax.run import checkpoints
 from pi_jax.run.directory import load_run_config
+from pi_jax.run.merge import part_dirs
 
 ALL = "all"
 
@@ -46,11 +47,6 @@ def check_branch(policy_name: str, branch: str) -> None:
             f"branch {branch!r} is not available for policy {policy_name!r}; "
             f"choose from: {', '.join(branch_choices(policy_name))}"
         )
-
-
-def check_seed(config: Config, seed: int) -> None:
-    if not 1 <= seed <= config.seeds:
-        raise ConfigError(f"seed {seed} is not in this run; it has seeds 1 to {config.seeds}")
 
 
 def branch_weights(policy_name: str, branch: str) -> np.ndarray:
@@ -130,9 +126,13 @@ def abstract_policy_tree(config: Config, obs_size: int, action_size: int):
 
 
 def load_seeds(path: str | pathlib.Path, step: int | None = None):
-    """(config, step, policy tree with all seeds [S]) of a run directory or checkpoint step."""
+    """(config, step, policy tree with all seeds [S]) of a run directory or checkpoint step; of a
+    merged run directory (`pi_jax.run.merge`), its parts' seeds, from their checkpoints."""
     run_dir, step = locate(path, step)
     config = load_run_config(run_dir)
+    parts = part_dirs(run_dir)
+    if parts is not None:
+        return config, *_load_parts(parts, step)
     manager = checkpoints.open_existing(run_dir)
     try:
         step = checkpoints.step_to_restore(manager, step)
@@ -153,9 +153,28 @@ def load_seeds(path: str | pathlib.Path, step: int | None = None):
     return config, step, tree
 
 
-def load_policy(path: str | pathlib.Path, seed: int = 1, step: int | None = None, branch: str = ALL) -> Policy:
-    """The trained policy of `seed` from a run directory (latest checkpoint) or one checkpoint step."""
+def _load_parts(parts: list[pathlib.Path], step: int | None):
+    """(step, tree [S]) of a merged run: its parts' trees joined on the seed axis, all of one step."""
+    for part in parts:
+        if not part.is_dir():
+            raise checkpoints.CheckpointError(
+                f"{str(part)!r}, a part of this merged run, is not there: its checkpoints hold the policies"
+            )
+    loaded = [load_seeds(part, step) for part in parts]
+    steps = sorted({part_step for _, part_step, _ in loaded})
+    if len(steps) > 1:
+        raise checkpoints.CheckpointError(
+            f"the parts' latest checkpoints are of updates {', '.join(map(str, steps))}; give one step that all have"
+        )
+    return steps[0], jax.tree.map(lambda *seeds: jnp.concatenate(seeds), *(tree for _, _, tree in loaded))
+
+
+def load_policy(
+    path: str | pathlib.Path, seed: int | None = None, step: int | None = None, branch: str = ALL
+) -> Policy:
+    """The trained policy of `seed` (default: the run's first) from a run directory (latest
+    checkpoint) or one checkpoint step."""
     config, step, tree = load_seeds(path, step)
-    check_seed(config, seed)
-    one = jax.tree.map(lambda x: x[seed - 1], tree)
+    index = config.seed_index(config.first_seed if seed is None else seed)
+    one = jax.tree.map(lambda x: x[index], tree)
     return Policy(config, one["params"], one["obs_stats"], branch=branch, step=step)

@@ -58,9 +58,11 @@ class Cell:
             else:
                 args += ["--set", f"{key}={_yaml_value(value)}"]
         steps = self.config.total_steps
+        first = [] if self.config.first_seed == 1 else ["--first-seed", str(self.config.first_seed)]
         return args + [
             "--seeds",
             str(self.config.seeds),
+            *first,
             "--steps",
             str(steps),
             "--run-dir",
@@ -115,7 +117,7 @@ def grid_points(grid: Any) -> Iterator[dict[str, Any]]:
         if not isinstance(entry, dict) or not entry:
             raise ConfigError(f"sweep grid entries must be mappings of config keys to lists of values, got {entry!r}")
         for key in entry:
-            if key in ("seeds", "total_steps"):
+            if key in ("seeds", "first_seed", "total_steps"):
                 raise ConfigError(f"sweep grid key {key!r}: give seeds and steps at the top of the sweep file")
             if key not in config_lib.FIELDS:
                 raise ConfigError(
@@ -126,8 +128,17 @@ def grid_points(grid: Any) -> Iterator[dict[str, Any]]:
             yield dict(zip(entry, combo))
 
 
-def load_sweep(name_or_path: str, out: str | None = None, steps: int | None = None, seeds: int | None = None) -> Sweep:
-    """Reads and validates a sweep file into its cells; ConfigError (one line) if it cannot run."""
+def load_sweep(
+    name_or_path: str,
+    out: str | None = None,
+    steps: int | None = None,
+    seeds: int | None = None,
+    first_seed: int | None = None,
+) -> Sweep:
+    """Reads and validates a sweep file into its cells; ConfigError (one line) if it cannot run.
+
+    With `first_seed`, each cell trains seeds first_seed.. (a part of the cell, for
+    `python -m pi_jax.merge`), by default in OUT/parts/seeds-<first>-<last>/."""
     path = sweep_path(name_or_path)
     try:
         spec = yaml.safe_load(path.read_text())
@@ -154,6 +165,11 @@ def load_sweep(name_or_path: str, out: str | None = None, steps: int | None = No
     if seeds is not None or spec.get("seeds") is not None:
         totals["seeds"] = seeds if seeds is not None else spec["seeds"]
     out_dir = pathlib.Path(out if out is not None else spec["out"])
+    if first_seed is not None:
+        totals["first_seed"] = first_seed
+        if out is None:
+            last = first_seed + totals.get("seeds", base.seeds) - 1
+            out_dir = out_dir / "parts" / f"seeds-{first_seed}-{last}"
 
     cells, seen = [], {}
     for point in grid_points(spec["grid"]):

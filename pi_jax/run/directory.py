@@ -65,6 +65,16 @@ def write_atomic(path: pathlib.Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def write_json(path: pathlib.Path, value: Any) -> None:
+    """Writes `value` as indented JSON, atomically (`write_atomic`); NaN becomes null."""
+    write_atomic(path, json.dumps(_jsonable(value), indent=2) + "\n")
+
+
+def write_config(run_dir: pathlib.Path, config: Config) -> None:
+    """RUN_DIR/config.yaml: every key of `config`, in the order Config defines them."""
+    write_atomic(run_dir / "config.yaml", yaml.safe_dump(config.to_dict(), sort_keys=False))
+
+
 def load_run_config(run_dir: str | pathlib.Path) -> Config:
     """The saved config of a run directory; ConfigError if it is not one."""
     path = pathlib.Path(run_dir) / "config.yaml"
@@ -171,7 +181,7 @@ class RunWriter:
         self.run_dir = pathlib.Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.config = config
-        write_atomic(self.run_dir / "config.yaml", yaml.safe_dump(config.to_dict(), sort_keys=False))
+        write_config(self.run_dir, config)
         metrics_path = self.run_dir / "metrics.csv"
         if resume_after_update is None:
             write_atomic(metrics_path, CSV_HEADER)
@@ -184,7 +194,7 @@ class RunWriter:
             from tensorboardX import SummaryWriter
 
             self._tensorboard = [
-                SummaryWriter(str(self.run_dir / "tensorboard" / f"seed_{seed}")) for seed in range(1, config.seeds + 1)
+                SummaryWriter(str(self.run_dir / "tensorboard" / f"seed_{seed}")) for seed in config.seed_numbers
             ]
 
     def append(self, first_update: int, metrics: Mapping[str, np.ndarray], wall_seconds: float):
@@ -198,7 +208,7 @@ class RunWriter:
                 if values["episodes"] == 0:
                     values["episode_return"] = values["episode_length"] = math.nan
                 self._csv.writerow(
-                    [update, env_steps, s + 1]
+                    [update, env_steps, self.config.seed_numbers[s]]
                     + [_format(values[name]) for name in METRIC_COLUMNS]
                     + [f"{wall_seconds:.2f}"]
                 )
@@ -212,7 +222,7 @@ class RunWriter:
             board.flush()
 
     def write_summary(self, summary: Mapping[str, Any]) -> None:
-        write_atomic(self.run_dir / "summary.json", json.dumps(_jsonable(summary), indent=2) + "\n")
+        write_json(self.run_dir / "summary.json", summary)
 
     def close(self) -> None:
         self._csv_file.close()
@@ -238,18 +248,24 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def keep_metrics_until(path: pathlib.Path, last_update: int) -> None:
-    """Rewrites metrics.csv (atomically) without the rows of updates after `last_update`,
-    without a last row cut short (a process killed while it wrote), and in CSV_COLUMNS: the
-    rows of a run written before a column existed get that column empty."""
+def metric_lines(path: pathlib.Path) -> list[str]:
+    """The whole rows of a metrics.csv as text lines in CSV_COLUMNS, without a last row cut short
+    (a process killed while it wrote): the rows of a run written before a column existed get that
+    column empty."""
     lines = path.read_text().splitlines(keepends=True) if path.exists() else []
     has_header = bool(lines) and lines[0].startswith(CSV_COLUMNS[0] + ",")
     columns = lines[0].strip().split(",") if has_header else list(CSV_COLUMNS)
     whole = [line for line in lines[int(has_header) :] if line.strip() and line.endswith("\n")]
-    kept = [line for line in whole if int(line.split(",", 1)[0]) <= last_update]
-    if columns != list(CSV_COLUMNS):
-        rows = [dict(zip(columns, line.rstrip("\n").split(","))) for line in kept]
-        kept = [",".join(row.get(name, "") for name in CSV_COLUMNS) + "\n" for row in rows]
+    if columns == list(CSV_COLUMNS):
+        return whole
+    rows = [dict(zip(columns, line.rstrip("\n").split(","))) for line in whole]
+    return [",".join(row.get(name, "") for name in CSV_COLUMNS) + "\n" for row in rows]
+
+
+def keep_metrics_until(path: pathlib.Path, last_update: int) -> None:
+    """Rewrites metrics.csv (atomically) in CSV_COLUMNS without the rows of updates after
+    `last_update` and without a torn last row (`metric_lines`)."""
+    kept = [line for line in metric_lines(path) if int(line.split(",", 1)[0]) <= last_update]
     write_atomic(path, CSV_HEADER + "".join(kept))
 
 

@@ -12,6 +12,7 @@ import dataclasses
 import math
 import pathlib
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import jax
@@ -33,9 +34,11 @@ from pi_jax.run.resources import peak_memory_mb
 from pi_jax.tasks.envs import Env
 
 
-def seed_keys(num_seeds: int) -> jax.Array:
-    """PRNG keys of seeds 1..num_seeds, stacked [S, 2] (seed s uses PRNGKey(s))."""
-    return jnp.stack([jax.random.PRNGKey(seed) for seed in range(1, num_seeds + 1)])
+def seed_keys(seeds: int | Sequence[int]) -> jax.Array:
+    """PRNG keys of `seeds` (a list of seed numbers, or N: seeds 1..N), stacked [S, 2]; seed s
+    uses PRNGKey(s), so a seed starts the same whichever seeds it is trained with."""
+    numbers = range(1, seeds + 1) if isinstance(seeds, int) else seeds
+    return jnp.stack([jax.random.PRNGKey(seed) for seed in numbers])
 
 
 INIT_COMPILER_OPTIONS = {"xla_backend_optimization_level": 1}
@@ -78,7 +81,7 @@ class Program:
         this thread.
         """
         config = self.trainer.config
-        keys = seed_keys(config.seeds)
+        keys = seed_keys(config.seed_numbers)
         with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool:
             init = None if state is not None else pool.submit(self.init.lower(keys).compile)
             chunk = self.chunk.lower(self.abstract_state(config.seeds), jnp.int32(config.updates_per_chunk)).compile()
@@ -129,7 +132,7 @@ def train(
     stop_after_updates: int | None = None,
     log=print,
 ) -> tuple[TrainState, dict[str, Any]]:
-    """Trains seeds 1..config.seeds in one program and writes the run directory.
+    """Trains `config.seed_numbers` in one program and writes the run directory.
 
     With `resume`, continues `run_dir` from its latest checkpoint, or from the one of
     update `from_update` (the caller has checked that `config` matches it); newer
@@ -221,7 +224,7 @@ def open_run(
     if resume:
         done_updates = checkpoints.step_to_restore(manager, from_update)
         state = checkpoints.restore_train_state(manager, done_updates, program.abstract_state(config.seeds))
-        curves = LearningCurves.from_metrics_file(run_dir, config.seeds, done_updates)
+        curves = LearningCurves.from_metrics_file(run_dir, config.seed_numbers, done_updates)
         discarded = checkpoints.discard_after(run_dir, done_updates)
         if discarded:
             manager.reload()
@@ -367,7 +370,7 @@ def summarise(run: Run, start: float, compile_seconds: float, lstm_loops: lstm_p
         "algorithm": config.algorithm,
         "backend": config.backend,
         **(lstm_loops.record() if lstm_loops else {}),
-        "seeds": list(range(1, config.seeds + 1)),
+        "seeds": config.seed_numbers,
         "updates": run.done_updates,
         "env_steps_per_seed": run.done_updates * config.steps_per_update,
         "wall_seconds": sum(segment.get("wall_seconds", 0.0) for segment in segments),
@@ -381,5 +384,5 @@ def summarise(run: Run, start: float, compile_seconds: float, lstm_loops: lstm_p
             "value": param_count(first["value"]),
         },
         "latest_checkpoint": run.last_saved,
-        **table_metrics(run.curves.average(), final_rewards(run.state)),
+        **table_metrics(config.seed_numbers, run.curves.average(), final_rewards(run.state)),
     }

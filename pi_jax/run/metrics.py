@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import pathlib
+from collections.abc import Sequence
 from typing import Any
 
 import jax
@@ -46,13 +47,15 @@ class LearningCurves:
                 self.latest[s] = episode_return[s, finished[-1]]
 
     @classmethod
-    def from_metrics_file(cls, run_dir: pathlib.Path, num_seeds: int, last_update: int) -> LearningCurves:
-        """Rebuilds the sums from the rows of metrics.csv up to `last_update` (when resuming
-        from that update's checkpoint; later rows are dropped and trained again)."""
-        curves = cls(num_seeds)
+    def from_metrics_file(cls, run_dir: pathlib.Path, seeds: Sequence[int], last_update: int) -> LearningCurves:
+        """Rebuilds the sums of `seeds` (the run's seed numbers, in order) from the rows of
+        metrics.csv up to `last_update` (when resuming from that update's checkpoint; later rows
+        are dropped and trained again)."""
+        curves = cls(len(seeds))
+        index = {seed: i for i, seed in enumerate(seeds)}
         for row in read_metrics(run_dir):
             if row["episodes"] > 0 and row["update"] <= last_update:
-                s = int(row["seed"]) - 1
+                s = index[int(row["seed"])]
                 value = float(np.float32(row["episode_return"]))  # the float32 the program returned
                 curves.sums[s] += value
                 curves.points[s] += 1
@@ -67,12 +70,13 @@ def all_finite(tree) -> bool:
     return all(bool(np.isfinite(np.asarray(x)).all()) for x in jax.tree.leaves(tree))
 
 
-def table_metrics(average: np.ndarray, final: np.ndarray) -> dict[str, Any]:
-    """The paper's Table-1 metrics, per seed and their mean over seeds."""
+def table_metrics(seeds: Sequence[int], average: np.ndarray, final: np.ndarray) -> dict[str, Any]:
+    """The paper's Table-1 metrics of `seeds` (seed numbers; average and final are [S] in their
+    order), per seed and their mean over seeds."""
     return {
         "per_seed": {
-            str(s + 1): {"average_reward": float(average[s]), "final_reward": float(final[s])}
-            for s in range(len(average))
+            str(seed): {"average_reward": float(average[s]), "final_reward": float(final[s])}
+            for s, seed in enumerate(seeds)
         },
         "mean": {"average_reward": _nanmean(average), "final_reward": _nanmean(final)},
     }
