@@ -49,8 +49,12 @@ ACKTR_GYM = $(call evaluated,results/acktr_gym/*) $(call evaluated,results/acktr
 PPO_OF_ACKTR_GYM = $(filter %/Hopper-v5-pi %/Hopper-v5-mlp %/HalfCheetah-v5-pi %/HalfCheetah-v5-mlp,$(GYM))
 BENCH = docs/results/bench-2026-12-18-gymnasium
 BENCH_TASKS = hopper walker2d halfcheetah
+BENCH_REST = docs/results/bench-2026-12-19-gymnasium
+BENCH_REST_TASKS = reacher swimmer ant humanoid
 results: setup
 	$(BIN)/python -m pi_jax.bench --table $(BENCH_TASKS:%=$(BENCH)/%-pi.json) --out $(BENCH)/bench.md \
+		--readme docs/gymnasium-tasks.md
+	$(BIN)/python -m pi_jax.bench --table $(BENCH_REST_TASKS:%=$(BENCH_REST)/%-pi.json) --out $(BENCH_REST)/bench.md \
 		--readme docs/gymnasium-tasks.md
 	$(if $(GYM),$(BIN)/python -m pi_jax.report $(GYM) --paper --out docs/gym --readme README.md --readme docs/results.md)
 	$(if $(BALANCED),$(BIN)/python -m pi_jax.report $(BALANCED) $(filter %-scn %-mlp,$(GYM)) --paper --out docs/balanced \
