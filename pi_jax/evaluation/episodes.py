@@ -19,6 +19,7 @@ from pi_jax.evaluation.policy import branch_choices, branch_weights, check_branc
 from pi_jax.learners.acting import normalize_observations, policy_mean, step_envs, weighted_mean
 from pi_jax.learners.onpolicy.gaussian import gaussian
 from pi_jax.models.networks import make_policy
+from pi_jax.run.metrics import over_seeds
 from pi_jax.tasks.envs import Env
 
 
@@ -88,11 +89,8 @@ def evaluate(
     for name in branches:
         returns = np.asarray(evaluator(tree, branch_weights(config.policy, name), keys))
         means = returns.mean(axis=1)
-        results[name] = {
-            "per_seed": {str(s): {"mean": float(m), "std": float(r.std())} for s, m, r in zip(seeds, means, returns)},
-            "mean": float(means.mean()),
-            "std": float(means.std()),
-        }
+        per_seed = {str(s): {"mean": float(m), "std": float(r.std())} for s, m, r in zip(seeds, means, returns)}
+        results[name] = over_seeds(per_seed, means.dtype)
     return {
         "env": config.env,
         "policy": config.policy,

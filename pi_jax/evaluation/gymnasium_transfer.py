@@ -57,6 +57,7 @@ def evaluate_in_gymnasium(run_dir, episodes: int, seeds: list[int], step: int | 
     import jax
 
     from pi_jax.evaluation.policy import Policy, load_seeds
+    from pi_jax.run.metrics import over_seeds
 
     config, step, tree = load_seeds(run_dir, step)
     task_id = gymnasium_id(config)
@@ -67,5 +68,4 @@ def evaluate_in_gymnasium(run_dir, episodes: int, seeds: list[int], step: int | 
         policy = Policy(config, one["params"], one["obs_stats"], step=step)
         returns = policy_returns(policy, task_id, episodes, seed=10_000 * seed)
         per_seed[str(seed)] = {"mean": float(returns.mean()), "std": float(returns.std())}
-    means = np.array([r["mean"] for r in per_seed.values()])
-    return {"task": task_id, "per_seed": per_seed, "mean": float(means.mean()), "std": float(means.std())}
+    return {"task": task_id, **over_seeds(per_seed)}

@@ -27,7 +27,7 @@ import numpy as np
 
 from pi_jax.config import Config, ConfigError
 from pi_jax.run.directory import CSV_HEADER, load_run_config, metric_lines, read_summary, write_config, write_json
-from pi_jax.run.metrics import table_metrics
+from pi_jax.run.metrics import over_seeds, table_metrics
 
 SEED_KEYS = ("seeds", "first_seed")
 """The config keys in which the parts may differ."""
@@ -121,13 +121,12 @@ def merged_summary(parts: Sequence[Part], config: Config, out: pathlib.Path) -> 
     steps = sum(p.summary["updates"] * config.steps_per_update * p.config.seeds for p in parts)
     return {
         "status": "completed",
-        **{k: v for k, v in shared.items() if k != "versions"},
+        **shared,
         "seeds": seeds,
         "wall_seconds": sum(p.summary["wall_seconds"] for p in parts),
         "compile_seconds": sum(p.summary["compile_seconds"] for p in parts),
         "env_steps_per_second": steps / sum(_run_seconds(p) for p in parts),
         "peak_memory_mb": max(p.summary["peak_memory_mb"] for p in parts),
-        "versions": shared["versions"],
         "latest_checkpoint": None,
         "parts": [
             {
@@ -162,12 +161,9 @@ def _number(value: float | None) -> float:
     return float("nan") if value is None else float(value)
 
 
-def _over_seeds(entries: Sequence[dict[str, Any]], seeds: Sequence[int], dtype) -> dict[str, Any]:
-    """{"per_seed", "mean", "std"} of the seeds' entries merged, mean and std over the seeds'
-    means in `dtype` (the evaluation's own: float32 in MJX, float64 in Gymnasium)."""
-    per_seed = {str(s): e["per_seed"][str(s)] for s in seeds for e in entries if str(s) in e["per_seed"]}
-    means = np.array([per_seed[str(s)]["mean"] for s in seeds], dtype)
-    return {"per_seed": per_seed, "mean": float(means.mean()), "std": float(means.std())}
+def _seed_entries(entries: Sequence[dict[str, Any]], seeds: Sequence[int]) -> dict[str, Any]:
+    """The parts' per-seed entries of one evaluation, in seed order."""
+    return {str(s): e["per_seed"][str(s)] for s in seeds for e in entries if str(s) in e["per_seed"]}
 
 
 def merged_evaluation(parts: Sequence[Part], config: Config) -> dict[str, Any] | None:
@@ -187,11 +183,13 @@ def merged_evaluation(parts: Sequence[Part], config: Config) -> dict[str, Any] |
         **shared,
         "seeds": seeds,
         "branches": {
-            name: _over_seeds([p.evaluation["branches"][name] for p in parts], seeds, np.float32) for name in branches
+            name: over_seeds(_seed_entries([p.evaluation["branches"][name] for p in parts], seeds), np.float32)
+            for name in branches
         },
     }
     if task is not None:
-        out["gymnasium"] = {"task": task, **_over_seeds([p.evaluation["gymnasium"] for p in parts], seeds, np.float64)}
+        gymnasium = _seed_entries([p.evaluation["gymnasium"] for p in parts], seeds)
+        out["gymnasium"] = {"task": task, **over_seeds(gymnasium, np.float64)}
     return out
 
 

@@ -82,6 +82,14 @@ def table_metrics(seeds: Sequence[int], average: np.ndarray, final: np.ndarray) 
     }
 
 
+def over_seeds(per_seed: dict[str, dict[str, float]], dtype=np.float64) -> dict[str, Any]:
+    """An eval.json entry: `per_seed` ({seed: {"mean", "std"}} of each seed's episode returns) with
+    the mean and std over the seeds' means, computed in `dtype` (the evaluation's own: float32 for
+    MJX's returns, float64 for Gymnasium's), so a merged run recomputes them bit for bit."""
+    means = np.array([entry["mean"] for entry in per_seed.values()], dtype)
+    return {"per_seed": per_seed, "mean": float(means.mean()), "std": float(means.std())}
+
+
 def _nanmean(values: np.ndarray) -> float:
     finite = values[np.isfinite(values)]
     return float(finite.mean()) if finite.size else math.nan
