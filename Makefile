@@ -36,7 +36,7 @@ lint: setup
 # The results: the reports of the committed runs (docs/gym, docs/balanced: PI under the balanced
 # preset beside the paper preset's SCN and MLP, docs/presets: both presets' PI together, docs/table1,
 # docs/acktr, docs/acktr_gym (both ACKTR presets beside PPO on Hopper-v5 and HalfCheetah-v5), docs/ablations, docs/diagnosis: issue 28's short runs, compared over their updates 75-100,
-# and the Gymnasium tasks' bench: docs/gymnasium-tasks.md),
+# the Gymnasium tasks' bench: docs/gymnasium-tasks.md, and PPO's beside both ACKTRs': docs/acktr.md),
 # their tables copied into the generated blocks of README.md (Table 1 on both sets of tasks) and of
 # docs/results.md (every campaign); tests/test_generated_blocks.py checks them. A Gymnasium cell
 # counts once it is evaluated (its eval.json is written last).
@@ -51,11 +51,13 @@ BENCH = docs/results/bench-2026-12-18-gymnasium
 BENCH_TASKS = hopper walker2d halfcheetah
 BENCH_REST = docs/results/bench-2026-12-19-gymnasium
 BENCH_REST_TASKS = reacher swimmer ant humanoid
+BENCH_ACKTR = docs/results/bench-2026-12-19-acktr
 results: setup
 	$(BIN)/python -m pi_jax.bench --table $(BENCH_TASKS:%=$(BENCH)/%-pi.json) --out $(BENCH)/bench.md \
 		--readme docs/gymnasium-tasks.md
 	$(BIN)/python -m pi_jax.bench --table $(BENCH_REST_TASKS:%=$(BENCH_REST)/%-pi.json) --out $(BENCH_REST)/bench.md \
 		--readme docs/gymnasium-tasks.md
+	$(BIN)/python -m pi_jax.bench --table $(BENCH_ACKTR)/hopper-pi.json --out $(BENCH_ACKTR)/bench.md --readme docs/acktr.md
 	$(if $(GYM),$(BIN)/python -m pi_jax.report $(GYM) --paper --out docs/gym --readme README.md --readme docs/results.md)
 	$(if $(BALANCED),$(BIN)/python -m pi_jax.report $(BALANCED) $(filter %-scn %-mlp,$(GYM)) --paper --out docs/balanced \
 		--readme README.md --readme docs/results.md)

@@ -143,7 +143,11 @@ def main(argv: list[str] | None = None) -> int:
         help="override any config key, as in train.py (repeatable)",
     )
     parser.add_argument("--physics-steps", type=int, default=64, help="steps per timed physics call")
-    parser.add_argument("--groups", default="", help="comma-separated group sizes to try (default: divisors)")
+    parser.add_argument(
+        "--groups",
+        default="",
+        help="group sizes, comma-separated; those dividing seeds x envs are run (default 16,32,64,128)",
+    )
     parser.add_argument("--out", help="where to write the JSON (default: bench.json), or with --table the markdown")
     parser.add_argument("--table", nargs="+", metavar="JSON", help="only make the markdown table of these results")
     parser.add_argument(
@@ -229,7 +233,8 @@ def bench(config, args) -> dict:
     env = Env.from_config(config)
     total = config.seeds * config.num_envs
     devices = len(seed_devices(config.seeds))
-    sizes = [int(g) for g in args.groups.split(",") if g] or [g for g in (16, 32, 64, 128) if total % g == 0]
+    sizes = [int(g) for g in args.groups.split(",") if g] or [16, 32, 64, 128]
+    sizes = [g for g in sizes if total % g == 0]
     candidates = {  # name -> (groups, group size, devices); every layout steps the same `total` envs
         layout_name(total // g, g, d): (total // g, g, d)
         for d in sorted({1, devices})
