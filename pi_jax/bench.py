@@ -117,6 +117,18 @@ def update_phases(program, state) -> tuple[float, float]:
     return acting, learning
 
 
+def physics_layouts(total: int, devices: int, sizes: list[int]) -> dict[str, tuple[int, int, int]]:
+    """{name: (groups, group size, devices)} of the physics layouts to time: all `total` envs in one
+    group and in groups of each size in `sizes` that divides `total`, on one device and on
+    `devices`, wherever the groups split evenly over them. Every layout steps all `total` envs."""
+    return {
+        layout_name(total // g, g, d): (total // g, g, d)
+        for d in sorted({1, devices})
+        for g in [total, *(g for g in sizes if total % g == 0)]
+        if (total // g) % d == 0
+    }
+
+
 def layout_name(groups: int, group_size: int, devices: int) -> str:
     """E.g. "5x32" (5 groups of 32 envs, one after another) or "6x32 on 2 devices"."""
     return f"{groups}x{group_size}" + (f" on {devices} devices" if devices > 1 else "")
@@ -234,13 +246,7 @@ def bench(config, args) -> dict:
     total = config.seeds * config.num_envs
     devices = len(seed_devices(config.seeds))
     sizes = [int(g) for g in args.groups.split(",") if g] or [16, 32, 64, 128]
-    sizes = [g for g in sizes if total % g == 0]
-    candidates = {  # name -> (groups, group size, devices); every layout steps the same `total` envs
-        layout_name(total // g, g, d): (total // g, g, d)
-        for d in sorted({1, devices})
-        for g in [total, *sizes]
-        if (total // g) % d == 0
-    }
+    candidates = physics_layouts(total, devices, sizes)
     trainer_spec = (  # (groups, group size, devices) of the trainer's own acting
         (1, total, 1)
         if config.rollout_batching == "vmap" and devices == 1

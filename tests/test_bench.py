@@ -7,7 +7,7 @@ import pathlib
 import pytest
 
 from pi_jax.analysis.bench_table import bench_table, read_results
-from pi_jax.bench import bench_configs, main
+from pi_jax.bench import bench_configs, main, physics_layouts
 from pi_jax.config import ConfigError
 from pi_jax.errors import UserError
 from pi_jax.models import lstm_path
@@ -90,3 +90,17 @@ def test_bench_runs_on_a_tiny_size_and_writes_json(tmp_path, capsys):
     assert (result["trainer"]["lstm_loops"], result["trainer"]["lstm_loops_reason"]) == (path.path, path.reason)
     out = capsys.readouterr().out
     assert "of the best physics-only layout" in out and f"LSTM loops: {path.path} ({path.reason})" in out
+
+
+def test_physics_layouts_step_every_env_and_skip_sizes_that_do_not_divide_them():
+    # 5 seeds x 40 envs: 160 does not divide 200, so no "1x160" layout (it would step 160 envs only)
+    assert physics_layouts(200, 2, [160, 40]) == {"1x200": (1, 200, 1), "5x40": (5, 40, 1)}
+    assert physics_layouts(160, 2, [32, 160]) == {
+        "1x160": (1, 160, 1),
+        "5x32": (5, 32, 1),
+    }
+    assert physics_layouts(128, 2, [32]) == {
+        "1x128": (1, 128, 1),
+        "4x32": (4, 32, 1),
+        "4x32 on 2 devices": (4, 32, 2),
+    }
