@@ -65,7 +65,7 @@ results: setup
 	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme README.md --readme docs/results.md --readme docs/stability.md
 	$(BIN)/python -m pi_jax.report results/table1/brax-hopper-pi results/table1/brax-hopper-mlp results/acktr/* \
 		--out docs/acktr --readme docs/results.md
-	$(if $(strip $(ACKTR_GYM)),$(BIN)/python -m pi_jax.report $(PPO_OF_ACKTR_GYM) $(ACKTR_GYM) --out docs/acktr_gym)
+	$(if $(strip $(ACKTR_GYM)),$(BIN)/python -m pi_jax.report $(PPO_OF_ACKTR_GYM) $(ACKTR_GYM) --out docs/acktr_gym --readme docs/results.md)
 	$(foreach d,$(DIAGNOSIS),$(BIN)/python -m pi_jax.report $(d)/* --updates 75-100 --out docs/diagnosis/$(notdir $(d)) \
 		--readme docs/stability.md;)
 	$(if $(ABLATIONS),$(BIN)/python -m pi_jax.report results/table1/brax-hopper-pi results/table1/brax-walker2d-pi $(ABLATIONS) \
