@@ -63,7 +63,16 @@ def test_a_missing_source_or_block_is_refused_and_nothing_is_written(document):
     ("document", "shown"),
     [
         ("README.md", ["docs/gym/table1.md", "docs/table1/table1.md", "docs/table1/aggregate.md"]),
-        ("docs/results.md", ["table1/table1.md", "table1/aggregate.md", "acktr/table1.md", "acktr_gym/learners.md", "ablations/table1.md"]),
+        (
+            "docs/results.md",
+            [
+                "table1/table1.md",
+                "table1/aggregate.md",
+                "acktr/table1.md",
+                "acktr_gym/learners.md",
+                "ablations/table1.md",
+            ],
+        ),
         ("docs/gymnasium-tasks.md", [f"results/bench-2026-12-{day}-gymnasium/bench.md" for day in (18, 19)]),
         ("docs/acktr.md", ["results/bench-2026-12-19-acktr/bench.md"]),
     ],
