@@ -64,6 +64,24 @@ POLICY_BRANCHES: dict[str, tuple[str, ...]] = {
     "lstm": ("lstm",),
 }
 """Which branches each `--policy` sums. `pi` is the paper's PI controller."""
+BRANCH_KEYS: dict[str, tuple[str, ...]] = {
+    "lstm_hidden_size": ("lstm",),
+    "lstm_layers": ("lstm",),
+    "lstm_head_size": ("lstm",),
+    "lstm_learning_rate_scale": ("lstm",),
+    "nonlinear_hidden_sizes": ("nonlinear",),
+    "mlp_hidden_sizes": ("mlp", "scn_nonlinear"),
+}
+"""The keys that shape some branches only (`Config`): a policy that sums none of them trains the
+same whatever their value."""
+
+
+def key_shapes(key: str, policy: str) -> bool:
+    """Whether `key` can change how `policy` trains: every key can, but a branch's own keys
+    (`BRANCH_KEYS`) only where the policy sums that branch (`lstm_layers` does nothing to `mlp`)."""
+    return key not in BRANCH_KEYS or any(branch in POLICY_BRANCHES[policy] for branch in BRANCH_KEYS[key])
+
+
 BRANCH_CHOICES = ("all", *POLICY_BRANCHES["pi"])
 """What `--branch` accepts (evaluate, render): the whole policy, or one branch of a `pi` policy alone."""
 GENERALIZED_ONLY = frozenset({"brax-swimmer"})

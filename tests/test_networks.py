@@ -3,7 +3,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pi_jax.config import POLICIES, Config
+from pi_jax.config import BRANCH_KEYS, POLICIES, Config, key_shapes
 from pi_jax.models.networks import POLICY_BRANCHES, make_policy, make_value, param_count
 
 OBS, ACT, T, B = 11, 3, 6, 4
@@ -152,3 +152,29 @@ def test_fused_lstm_equals_the_scanned_cell_in_outputs_and_gradients(layers, loo
     assert float(jnp.abs(jax.tree.leaves(expected_grads[0])[0]).max()) > 1e-3
     for a, b in zip(jax.tree.leaves(grads), jax.tree.leaves(expected_grads)):
         np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
+
+
+ARCHITECTURE_CHANGES = {
+    "lstm_hidden_size": 8,
+    "lstm_layers": 2,
+    "lstm_head_size": 8,
+    "nonlinear_hidden_sizes": (8,),
+    "mlp_hidden_sizes": (8,),
+}
+
+
+@pytest.mark.parametrize("policy_name", POLICIES)
+def test_a_branch_key_changes_the_network_of_exactly_the_policies_it_shapes(policy_name):
+    """`key_shapes` (what reports count as a variant) against the networks themselves."""
+    assert set(ARCHITECTURE_CHANGES) == set(BRANCH_KEYS) - {"lstm_learning_rate_scale"}
+
+    def shapes(**overrides):
+        module = make_policy(Config(policy=policy_name, **overrides), ACT)
+        obs, starts = jnp.zeros((T, B, OBS)), jnp.zeros((T, B), bool)
+        return jax.tree.map(
+            jnp.shape, jax.eval_shape(module.init, jax.random.PRNGKey(0), module.initial_carry((B,)), obs, starts)
+        )
+
+    base = shapes()
+    for key, value in ARCHITECTURE_CHANGES.items():
+        assert (shapes(**{key: value}) != base) == key_shapes(key, policy_name), key

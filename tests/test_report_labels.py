@@ -62,7 +62,8 @@ def test_a_key_every_run_of_a_label_shares_is_not_a_variant():
 
 def test_a_run_of_a_named_preset_is_labelled_by_its_name():
     """Each learner's own preset (paper, acktr) keeps the plain label; another preset's runs are
-    named by it, not by the many keys it changes (acktr_cont changes eleven of acktr's)."""
+    named by it, not by the many keys it changes (acktr_cont changes eleven of acktr's), wherever
+    a run of the same learner leaves it, of this policy or another."""
     runs = [
         run(preset="paper"),
         run(preset="balanced"),
@@ -77,9 +78,18 @@ def test_a_run_of_a_named_preset_is_labelled_by_its_name():
         "pi[lstm_learning_rate_scale=0.3,lstm_layers=2]",
         "pi/acktr",
         "pi/acktr[acktr_cont]",
-        "mlp/acktr",  # the only mlp/acktr: nothing to tell apart
+        "mlp/acktr[acktr_cont]",  # the only mlp/acktr, but pi/acktr is at another preset
     ]
     assert [r.policy for r in with_variant_labels(runs[1:3])] == ["pi", "pi[lstm_layers=2]"]
+    assert [r.policy for r in with_variant_labels(runs[4:])] == ["pi/acktr", "mlp/acktr"]
+
+
+def test_a_key_of_a_branch_a_policy_lacks_tells_nothing_apart():
+    """`balanced` changes PI's recurrent branch only: its PI beside the paper's MLP and SCN (which
+    train the same under both) reads "pi", and an MLP with lstm_layers=2 is the MLP."""
+    runs = [run(preset="balanced"), run("mlp", preset="paper"), run("scn", preset="paper"), run("mlp", lstm_layers=2)]
+    assert [r.policy for r in with_variant_labels(runs)] == ["pi", "mlp", "scn", "mlp"]
+    assert [r.policy for r in with_variant_labels([*runs, run("lstm")])][0] == "pi[balanced]"
 
 
 def test_a_lone_run_keeps_its_label_whatever_its_config():

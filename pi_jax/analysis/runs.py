@@ -199,8 +199,10 @@ def _differences(config: Config, reference: Config) -> dict[str, Any]:
 
 def _changed_keys(config: Config) -> dict[str, Any]:
     """{key: value} where the config leaves its learner's own preset (`ALGORITHM_PRESETS`: paper
-    for PPO, acktr for ACKTR) on its task (`as_run`: swimmer's default backend is `generalized`)."""
-    return _differences(config, _preset(config_lib.ALGORITHM_PRESETS[config.algorithm], config.env))
+    for PPO, acktr for ACKTR) on its task (`as_run`: swimmer's default backend is `generalized`),
+    on the keys that shape its policy (an `mlp` run's `lstm_layers` changes nothing)."""
+    reference = _preset(config_lib.ALGORITHM_PRESETS[config.algorithm], config.env)
+    return {k: v for k, v in _differences(config, reference).items() if config_lib.key_shapes(k, config.policy)}
 
 
 def preset_name(config: Config) -> str | None:
@@ -218,22 +220,46 @@ def preset_name(config: Config) -> str | None:
 
 def with_variant_labels(runs: Sequence[RunCurves]) -> list[RunCurves]:
     """Runs of one policy label whose configs differ (an ablation: `pi` and `pi` with
-    lstm_layers=2) get their own label, column and curve: the name of the preset the run was
-    trained with where it equals one ("pi[balanced]", "pi/acktr[acktr_cont]"), else the keys where
-    it leaves its learner's preset and the other runs of the label do not all agree
-    ("pi[lstm_layers=2]"). A run at its learner's preset keeps the plain label, and so does a key
-    every run of the label shares (a whole report under `balanced` reads "pi")."""
+    lstm_layers=2) get their own label, column and curve. A run that equals a named preset other
+    than its learner's own ("pi[balanced]", "mlp/acktr[acktr_cont]") is named by it wherever any
+    run of the same learner in the report, of any policy, leaves that preset's values: a reader
+    then tells presets apart by name in every row, not only in the rows of a policy that has both.
+    Any other variant is named by the keys where it leaves its learner's preset and the other runs
+    of its label do not all agree ("pi[lstm_layers=2]"). A run at its learner's preset keeps the
+    plain label, and so does a key every run shares (a whole report under `balanced` reads "pi")."""
     changes = [None if run.config is None else _changed_keys(run.config) for run in runs]
     labelled = []
     for run, changed in zip(runs, changes):
-        group = [c for other, c in zip(runs, changes) if other.policy == run.policy and c is not None]
-        shown = [k for k, v in (changed or {}).items() if any(c.get(k) != v for c in group)]
-        if not shown:
+        if not changed:
             labelled.append(run)
             continue
-        variant = preset_name(run.config) or ",".join(f"{k}={_value_text(changed[k])}" for k in shown)
+        learner = label_parts(run.policy)[1]
+        peers = [
+            (other, c) for other, c in zip(runs, changes) if c is not None and label_parts(other.policy)[1] == learner
+        ]
+        same_learner = [(other.config.policy, c) for other, c in peers]
+        same_label = [(other.config.policy, c) for other, c in peers if other.policy == run.policy]
+        preset = preset_name(run.config)
+        shown = _disagreeing_keys(changed, same_label)
+        if preset and _disagreeing_keys(changed, same_learner):
+            variant = preset
+        elif shown:  # a run that equals a preset disagrees with its label only where it does with its learner
+            variant = ",".join(f"{k}={_value_text(changed[k])}" for k in shown)
+        else:
+            labelled.append(run)
+            continue
         labelled.append(dataclasses.replace(run, policy=f"{run.policy}[{variant}]"))
     return labelled
+
+
+def _disagreeing_keys(changed: dict[str, Any], others: Sequence[tuple[str, dict[str, Any]]]) -> list[str]:
+    """The keys of `changed` on which another run, (policy, its changed keys), of a policy the key
+    shapes holds another value (or its learner's preset's, where it leaves the key out)."""
+    return [
+        key
+        for key, value in changed.items()
+        if any(config_lib.key_shapes(key, policy) and other.get(key) != value for policy, other in others)
+    ]
 
 
 def policy_order(label: str) -> tuple[int, int, str, str]:
