@@ -239,15 +239,16 @@ def with_variant_labels(runs: Sequence[RunCurves]) -> list[RunCurves]:
         ]
         same_learner = [(other.config.policy, c) for other, c in peers]
         same_label = [(other.config.policy, c) for other, c in peers if other.policy == run.policy]
-        preset = preset_name(run.config)
-        shown = _disagreeing_keys(changed, same_label)
-        if preset and _disagreeing_keys(changed, same_learner):
-            variant = preset
-        elif shown:  # a run that equals a preset disagrees with its label only where it does with its learner
-            variant = ",".join(f"{k}={_value_text(changed[k])}" for k in shown)
-        else:
+        if not _disagreeing_keys(changed, same_learner):  # nor then with its label, a subset
             labelled.append(run)
             continue
+        variant = preset_name(run.config)  # reads the presets: only for runs that need a name
+        if variant is None:
+            shown = _disagreeing_keys(changed, same_label)
+            if not shown:
+                labelled.append(run)
+                continue
+            variant = ",".join(f"{k}={_value_text(changed[k])}" for k in shown)
         labelled.append(dataclasses.replace(run, policy=f"{run.policy}[{variant}]"))
     return labelled
 
