@@ -50,6 +50,9 @@ def test_the_kl_table_is_issue_28s_table_of_the_committed_campaign():
         "| brax-hopper | 0.070 / 0.42 | – |",
         "| brax-walker2d | – | 0.027 / 0.33 |",
     ]
+    # the columns follow the policy order, whatever the order of the runs
+    header = kl_table(run_window_means([cells[4], cells[5], cells[3]])).splitlines()[0]  # walker2d scn, mlp; pi
+    assert header == "| task | pi | scn | mlp |"
 
 
 def test_the_window_is_the_users_and_a_bad_one_is_a_one_line_error():

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from pi_jax.analysis.markdown import table_lines
-from pi_jax.analysis.runs import RunCurves
+from pi_jax.analysis.runs import RunCurves, policy_order
 from pi_jax.analysis.tables import mean_and_std
 from pi_jax.config import ConfigError
 from pi_jax.run.directory import read_metrics
@@ -84,13 +84,13 @@ def updates_table(runs: Sequence[RunCurves], means: dict, window: tuple[int, int
 
 
 def kl_table(means: dict, window: tuple[int, int] = WINDOW) -> str | None:
-    """A markdown table, a row per task and a column per policy (in the runs' order) of `means`
+    """A markdown table, a row per task and a column per policy (in `policy_order`) of `means`
     (`run_window_means`): the window's mean approx_kl / clip_fraction, the measure of how far
     each update moved the policy; None if no run reaches the window."""
     if not means:
         return None
     envs = list(dict.fromkeys(env for env, _ in means))
-    policies = list(dict.fromkeys(policy for _, policy in means))
+    policies = sorted(dict.fromkeys(policy for _, policy in means), key=policy_order)
 
     def cell(m: dict | None) -> str:
         return "–" if m is None else f"{m['approx_kl']:.3f} / {m['clip_fraction']:.2f}"
