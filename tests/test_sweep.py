@@ -15,7 +15,8 @@ from pi_jax import config as config_lib
 from pi_jax import train as train_command
 from pi_jax.config import ConfigError
 from pi_jax.jobs.grid import load_sweep
-from pi_jax.run.directory import exclusive, holder, read_metrics, saved_updates
+from pi_jax.jobs.status import cell_status, next_step, status_table
+from pi_jax.run.directory import CHECKPOINT_DIR, exclusive, holder, read_metrics, saved_updates
 from pi_jax.run.watchdog import Watchdog
 from pi_jax.sweep import main
 
@@ -90,6 +91,22 @@ def test_first_seed_makes_each_cell_a_part_in_its_own_folder():
     assert config_lib.as_run(train_command.config_from_args(args)) == cell.config
     elsewhere = load_sweep("gym", out="/tmp/parts", seeds=1, first_seed=5).cells[0]  # --out: where it says
     assert elsewhere.run_dir == pathlib.Path("/tmp/parts/Hopper-v5-pi") and elsewhere.config.seed_numbers == [5]
+
+
+def test_status_says_when_an_interrupted_cell_has_no_checkpoint_to_continue_from(tmp_path):
+    """A clone of committed results holds a cell's metrics but not its checkpoints: its progress
+    is not kept, and the status table says so instead of showing it as resumable."""
+    cell = load_sweep("tiny", out=str(tmp_path)).cells[0]
+    cell.run_dir.mkdir(parents=True)
+    (cell.run_dir / "metrics.csv").write_text("update,env_steps,seed,episode_return\n1,64,1,3.5\n")
+    row = next(line for line in status_table([cell]).splitlines() if line.startswith(cell.name))
+    assert row.split()[1:6] == ["interrupted", "(no", "checkpoint:", "restarts)", "64/256"]
+    assert next_step(cell, cell_status(cell)) == "restart"
+
+    (cell.run_dir / CHECKPOINT_DIR / "1").mkdir(parents=True)
+    row = next(line for line in status_table([cell]).splitlines() if line.startswith(cell.name))
+    assert row.split()[1:3] == ["interrupted", "64/256"]
+    assert next_step(cell, cell_status(cell)) == "resume"
 
 
 def test_the_shipped_sweeps_are_the_papers_table_and_ablations():

@@ -107,12 +107,23 @@ def next_step(cell: Cell, status: CellStatus) -> str | None:
 # ----------------------------------------------------------------------------- the job
 
 
+def _state_label(status: CellStatus) -> str:
+    """The state as the table shows it: a running cell's process, and an interrupted cell that
+    will start again from nothing (its metrics but no checkpoint, as a fresh clone of committed
+    results has), so that no one reads its progress as kept."""
+    if status.state == "running":
+        return f"running (pid {status.pid})"
+    if status.state == "interrupted" and not status.resumable:
+        return "interrupted (no checkpoint: restarts)"
+    return status.state
+
+
 def status_table(cells: Sequence[Cell]) -> str:
     """A table of every cell: state, env steps per seed done/target, final reward so far, eval."""
     rows = [("cell", "state", "env steps/seed", "final reward", "eval")]
     statuses = [cell_status(cell) for cell in cells]  # each reads the cell's metrics.csv: once
     for cell, status in zip(cells, statuses):
-        state = status.state + (f" (pid {status.pid})" if status.state == "running" else "")
+        state = _state_label(status)
         reward = "-" if math.isnan(status.final_reward) else f"{status.final_reward:.1f}"
         rows.append(
             (
