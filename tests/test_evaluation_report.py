@@ -45,8 +45,14 @@ def test_a_policy_evaluated_in_gymnasium_shows_what_it_keeps_there(tmp_path):
     runs = [
         evaluated_run(tmp_path, "pi", "pi", {"all": (1957.0, 1039.0)}, gymnasium=(2407.69, 853.11)),
         evaluated_run(tmp_path, "mlp", "mlp", {"all": (1764.1, 888.8)}),
+        evaluated_run(tmp_path, "reacher", "scn", {"all": (-5.3, 0.7)}, gymnasium=(-4.7, 0.9)),
     ]
     lines = write_evaluation(runs, tmp_path).read_text().splitlines()
-    assert "In Gymnasium itself" in lines[7]
-    assert lines[9] == "| task | policy | MJX | Gymnasium (C MuJoCo) | kept |"
-    assert lines[11:] == ["| hopper | pi | 1957.0 ± 1039.0 | 2407.7 ± 853.1 | 123% |"]
+    assert "In Gymnasium itself" in lines[8]
+    assert lines[10] == "| task | policy | MJX | Gymnasium (C MuJoCo) | kept |"
+    assert lines[12:14] == [
+        "| hopper | pi | 1957.0 ± 1039.0 | 2407.7 ± 853.1 | 123% |",
+        # A share of a negative return would read backwards (-4.7 over -5.3: "89%" for a better return).
+        "| hopper | scn | -5.3 ± 0.7 | -4.7 ± 0.9 | – |",
+    ]
+    assert lines[15] == "kept: the Gymnasium return over the MJX return, where the MJX return is positive."

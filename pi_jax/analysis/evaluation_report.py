@@ -46,7 +46,8 @@ def _mean_std(result: dict[str, Any]) -> str:
 
 def transfer_rows(evaluated: Sequence[tuple[Any, dict[str, Any]]]) -> tuple[list[str], list[list[str]]]:
     """(header, rows) of the (run, eval.json) pairs evaluated in Gymnasium: the whole policy's
-    return in MJX and in Gymnasium (mean ± std over seeds) and the second over the first."""
+    return in MJX and in Gymnasium (mean ± std over seeds) and the share of the first kept in the
+    second."""
     header = ["task", "policy", "MJX", "Gymnasium (C MuJoCo)", "kept"]
     rows = [
         [
@@ -54,12 +55,18 @@ def transfer_rows(evaluated: Sequence[tuple[Any, dict[str, Any]]]) -> tuple[list
             run.policy,
             _mean_std(e["branches"]["all"]),
             _mean_std(e["gymnasium"]),
-            f"{100 * e['gymnasium']['mean'] / e['branches']['all']['mean']:.0f}%",
+            _kept(e["branches"]["all"]["mean"], e["gymnasium"]["mean"]),
         ]
         for run, e in evaluated
         if "gymnasium" in e
     ]
     return header, rows
+
+
+def _kept(mjx_mean: float, gymnasium_mean: float) -> str:
+    """The Gymnasium return as a share of the MJX return; empty where the MJX return is not positive
+    (Reacher's are negative), as a share of it would read backwards: a better return, a smaller share."""
+    return f"{100 * gymnasium_mean / mjx_mean:.0f}%" if mjx_mean > 0 else ""
 
 
 def write_evaluation(runs: Sequence[Any], out_dir: pathlib.Path) -> pathlib.Path | None:
@@ -74,6 +81,7 @@ def write_evaluation(runs: Sequence[Any], out_dir: pathlib.Path) -> pathlib.Path
     transfer = (
         "\n\nIn Gymnasium itself, the same saved policies (`python -m pi_jax.evaluate RUN_DIR --gymnasium`):\n\n"
         + "\n".join(table_lines(transfer_header, transfers))
+        + "\n\nkept: the Gymnasium return over the MJX return, where the MJX return is positive."
         if transfers
         else ""
     )
