@@ -34,7 +34,8 @@ lint: setup
 	$(BIN)/ruff format --check .
 
 # The results: the reports of the committed runs (docs/gym, docs/balanced: PI under the balanced
-# preset beside the paper preset's SCN and MLP, docs/presets: both presets' PI together, docs/table1,
+# preset beside the paper preset's SCN and MLP, docs/presets: both presets' PI together,
+# docs/balanced_ablations: the LSTM branch trained alone under the balanced preset beside its PI and MLP, docs/table1,
 # docs/acktr, docs/acktr_gym (both ACKTR presets beside PPO on Hopper-v5 and HalfCheetah-v5), docs/ablations, docs/diagnosis: issue 28's short runs, compared over their updates 75-100,
 # the Gymnasium tasks' bench: docs/gymnasium-tasks.md, and PPO's beside both ACKTRs': docs/acktr.md),
 # their tables copied into the generated blocks of README.md (Table 1 on both sets of tasks) and of
@@ -45,6 +46,7 @@ DIAGNOSIS = $(wildcard results/diagnosis/*)
 evaluated = $(patsubst %/eval.json,%,$(wildcard $(1)/eval.json))
 GYM = $(call evaluated,results/gym/*)
 BALANCED = $(call evaluated,results/balanced/*-pi)
+BALANCED_LSTM = $(call evaluated,results/balanced/*-lstm)
 ACKTR_GYM = $(call evaluated,results/acktr_gym/*) $(call evaluated,results/acktr_cont/*)
 PPO_OF_ACKTR_GYM = $(filter %/Hopper-v5-pi %/Hopper-v5-mlp %/HalfCheetah-v5-pi %/HalfCheetah-v5-mlp,$(GYM))
 BENCH = docs/results/bench-2026-12-18-gymnasium
@@ -62,6 +64,8 @@ results: setup
 	$(if $(BALANCED),$(BIN)/python -m pi_jax.report $(BALANCED) $(filter %-scn %-mlp,$(GYM)) --paper --out docs/balanced \
 		--readme README.md --readme docs/results.md)
 	$(if $(BALANCED),$(BIN)/python -m pi_jax.report $(GYM) $(BALANCED) --out docs/presets --readme README.md --readme docs/results.md)
+	$(if $(BALANCED_LSTM),$(BIN)/python -m pi_jax.report $(filter %/Hopper-v5-pi %/Walker2d-v5-pi,$(BALANCED)) $(BALANCED_LSTM) \
+		$(filter %/Hopper-v5-mlp %/Walker2d-v5-mlp,$(GYM)) --out docs/balanced_ablations --readme docs/results.md)
 	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme README.md --readme docs/results.md --readme docs/stability.md
 	$(BIN)/python -m pi_jax.report results/table1/brax-hopper-pi results/table1/brax-hopper-mlp results/acktr/* \
 		--out docs/acktr --readme docs/results.md
