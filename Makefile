@@ -64,8 +64,8 @@ results: setup
 	$(if $(BALANCED),$(BIN)/python -m pi_jax.report $(BALANCED) $(filter %-scn %-mlp,$(GYM)) --paper --out docs/balanced \
 		--readme README.md --readme docs/results.md)
 	$(if $(BALANCED),$(BIN)/python -m pi_jax.report $(GYM) $(BALANCED) --out docs/presets --readme README.md --readme docs/results.md)
-	$(if $(BALANCED_LSTM),$(BIN)/python -m pi_jax.report $(filter %/Hopper-v5-pi %/Walker2d-v5-pi,$(BALANCED)) $(BALANCED_LSTM) \
-		$(filter %/Hopper-v5-mlp %/Walker2d-v5-mlp,$(GYM)) --out docs/balanced_ablations --readme docs/results.md)
+	$(if $(BALANCED_LSTM),$(BIN)/python -m pi_jax.report $(BALANCED_LSTM:%-lstm=%-pi) $(BALANCED_LSTM) \
+		$(BALANCED_LSTM:results/balanced/%-lstm=results/gym/%-mlp) --out docs/balanced_ablations --readme docs/results.md)
 	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme README.md --readme docs/results.md --readme docs/stability.md
 	$(BIN)/python -m pi_jax.report results/table1/brax-hopper-pi results/table1/brax-hopper-mlp results/acktr/* \
 		--out docs/acktr --readme docs/results.md
