@@ -3,6 +3,7 @@
 
 import hashlib
 import json
+import math
 import pathlib
 import re
 import shutil
@@ -13,7 +14,9 @@ import pytest
 from conftest import error_line
 
 import pi_jax
-from pi_jax.run.experiment import run_segments, train
+from pi_jax.run.directory import read_metrics
+from pi_jax.run.experiment import train
+from pi_jax.run.segments import recovered_segments, run_segments
 from pi_jax.train import main as train_main
 
 pytestmark = pytest.mark.slow  # trains the tiny config, in-process and as subprocesses
@@ -57,12 +60,66 @@ def test_interrupt_and_resume_equals_one_go_bitwise(tiny_run, resumed_run):
 def test_a_summary_from_before_segments_counts_as_one():
     this = {"first_update": 11, "last_update": 20, "wall_seconds": 5.0}
     legacy = {"updates": 10, "wall_seconds": 7.0, "compile_seconds": 2.0, "env_steps_per_second": 9.0, "mean": {}}
-    assert run_segments(legacy, this) == [
+    assert run_segments(legacy, [], this, 1) == [
         {"last_update": 10, "wall_seconds": 7.0, "compile_seconds": 2.0, "env_steps_per_second": 9.0},
         this,
     ]
-    assert run_segments({"segments": [{"first_update": 1}]}, this) == [{"first_update": 1}, this]
-    assert run_segments(None, this) == run_segments({"status": "interrupted"}, this) == [this]
+    assert run_segments({"segments": [{"first_update": 1, "last_update": 10}]}, [], this, 1) == [
+        {"first_update": 1, "last_update": 10},
+        this,
+    ]
+
+
+def rows(clock_per_update: dict[int, float], seeds: int = 2) -> list[dict[str, float]]:
+    """metrics.csv rows as read_metrics gives them: one per update and seed."""
+    return [
+        {"update": float(u), "seed": float(s), "wall_seconds": t}
+        for u, t in clock_per_update.items()
+        for s in range(1, seeds + 1)
+    ]
+
+
+def test_the_segments_of_killed_processes_are_rebuilt_from_their_metrics_rows():
+    # Chunks of 2 updates: a process killed after update 4 (its clock at 10 s, then 12 s), one
+    # resumed from there and killed after update 8 (its own clock from 0 again), then one
+    # killed after its only chunk.
+    clock = {1: 10.0, 2: 10.0, 3: 12.0, 4: 12.0, 5: 9.0, 6: 9.0, 7: 13.0, 8: 13.0, 9: 8.0, 10: 8.0}
+    assert recovered_segments(rows(clock), steps_per_update=100) == [
+        {"first_update": 1, "last_update": 4, "wall_seconds": 12.0, "env_steps_per_second": 100.0,
+         "recovered": "metrics.csv"},
+        {"first_update": 5, "last_update": 8, "wall_seconds": 13.0, "env_steps_per_second": 50.0,
+         "recovered": "metrics.csv"},
+        {"first_update": 9, "last_update": 10, "wall_seconds": 8.0, "env_steps_per_second": 25.0,
+         "recovered": "metrics.csv"},
+    ]  # fmt: skip
+    # After the segments a summary records, before the latest process's own.
+    this = {"first_update": 9, "last_update": 12}
+    recorded = {"segments": [{"first_update": 1, "last_update": 4}]}
+    assert run_segments(recorded, rows(clock), this, 100) == [
+        {"first_update": 1, "last_update": 4},
+        {"first_update": 5, "last_update": 8, "wall_seconds": 13.0, "env_steps_per_second": 50.0,
+         "recovered": "metrics.csv"},
+        this,
+    ]  # fmt: skip
+    assert run_segments(None, rows({1: 4.0}), {"first_update": 2}, 10) == [
+        {"first_update": 1, "last_update": 1, "wall_seconds": 4.0, "env_steps_per_second": 2.5,
+         "recovered": "metrics.csv"},
+        {"first_update": 2},
+    ]  # fmt: skip
+    assert recovered_segments(rows({1: math.nan}), 100) == recovered_segments([], 100) == []
+
+
+def test_a_resume_after_a_process_left_no_summary_counts_its_time(copy_of_run, tiny_config):
+    """As after SIGKILL: the process that trained updates 1-2 wrote checkpoint 2 and its rows, then
+    no summary.json."""
+    (copy_of_run / "summary.json").unlink()
+    clock = {int(r["update"]): r["wall_seconds"] for r in read_metrics(copy_of_run)}
+    _, summary = train(tiny_config, copy_of_run, resume=True, from_update=2, progress=False, log=lambda _: None)
+    first, second = summary["segments"]
+    assert (first["first_update"], first["last_update"], first["recovered"]) == (1, 2, "metrics.csv")
+    assert first["wall_seconds"] == clock[2]
+    assert (second["first_update"], second["last_update"]) == (3, 4)
+    assert summary["wall_seconds"] == pytest.approx(first["wall_seconds"] + second["wall_seconds"])
 
 
 @pytest.fixture

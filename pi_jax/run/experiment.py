@@ -28,9 +28,10 @@ from pi_jax.models import lstm_path
 from pi_jax.models.networks import param_count
 from pi_jax.run import checkpoints, versions
 from pi_jax.run.devices import replicated, seed_devices, split_seeds
-from pi_jax.run.directory import RunWriter, exclusive, read_summary
+from pi_jax.run.directory import RunWriter, exclusive, read_metrics, read_summary
 from pi_jax.run.metrics import LearningCurves, all_finite, final_rewards, table_metrics
 from pi_jax.run.resources import peak_memory_mb
+from pi_jax.run.segments import run_segments
 from pi_jax.tasks.envs import Env
 
 
@@ -328,28 +329,11 @@ def run_chunks(run: Run, chunk, start: float, stop_after_updates: int | None, pr
         )
 
 
-SEGMENT_TIMES = ("wall_seconds", "compile_seconds", "env_steps_per_second")
-
-
-def run_segments(previous: dict | None, this: dict[str, Any]) -> list[dict[str, Any]]:
-    """Each process's part of a run, oldest first: those that `previous` (the summary.json that a
-    resumed run's last process wrote; None for a new run) recorded, then `this`. A summary
-    written before pi_jax recorded segments counts as one that ends at its `updates`."""
-    if not previous:
-        return [this]
-    if "segments" in previous:
-        return [*previous["segments"], this]
-    if "updates" not in previous:
-        return [this]
-    legacy = {"last_update": previous["updates"], **{k: previous[k] for k in SEGMENT_TIMES if k in previous}}
-    return [legacy, this]
-
-
 def summarise(run: Run, start: float, compile_seconds: float, lstm_loops: lstm_path.Choice | None) -> dict[str, Any]:
     """summary.json: the run's status, totals, versions and the Table-1 metrics.
 
     A resumed run is trained in segments, one per process (`segments`: each one's updates and
-    times). `wall_seconds` and `compile_seconds` add up every segment; `env_steps_per_second` is
+    times, pi_jax/run/segments.py). `wall_seconds` and `compile_seconds` add up every segment; `env_steps_per_second` is
     the last segment's, since segments may run on different machines."""
     config = run.config
     first = jax.tree.map(lambda x: x[0], run.state.params)
@@ -362,7 +346,11 @@ def summarise(run: Run, start: float, compile_seconds: float, lstm_loops: lstm_p
         "compile_seconds": compile_seconds,
         "env_steps_per_second": steps / run.run_seconds if run.run_seconds > 0 else math.nan,
     }
-    segments = run_segments(read_summary(run.run_dir) if resumed_from > 0 else None, this)
+    segments = (
+        run_segments(read_summary(run.run_dir), read_metrics(run.run_dir), this, config.steps_per_update * config.seeds)
+        if resumed_from > 0
+        else [this]
+    )
     return {
         "status": run.status,
         "env": config.env,
