@@ -46,13 +46,18 @@ def test_a_policy_evaluated_in_gymnasium_shows_what_it_keeps_there(tmp_path):
         evaluated_run(tmp_path, "pi", "pi", {"all": (1957.0, 1039.0)}, gymnasium=(2407.69, 853.11)),
         evaluated_run(tmp_path, "mlp", "mlp", {"all": (1764.1, 888.8)}),
         evaluated_run(tmp_path, "reacher", "scn", {"all": (-5.3, 0.7)}, gymnasium=(-4.7, 0.9)),
+        evaluated_run(tmp_path, "ant", "lstm", {"all": (1.9, 7.2)}, gymnasium=(13.6, 22.3)),
     ]
     lines = write_evaluation(runs, tmp_path).read_text().splitlines()
-    assert "In Gymnasium itself" in lines[8]
-    assert lines[10] == "| task | policy | MJX | Gymnasium (C MuJoCo) | kept |"
-    assert lines[12:14] == [
+    assert "In Gymnasium itself" in lines[9]
+    assert lines[11] == "| task | policy | MJX | Gymnasium (C MuJoCo) | kept |"
+    assert lines[13:16] == [
         "| hopper | pi | 1957.0 ± 1039.0 | 2407.7 ± 853.1 | 123% |",
         # A share of a negative return would read backwards (-4.7 over -5.3: "89%" for a better return).
         "| hopper | scn | -5.3 ± 0.7 | -4.7 ± 0.9 | – |",
+        # Nor is a share of a return within its spread of zero worth reading ("706%").
+        "| hopper | lstm | 1.9 ± 7.2 | 13.6 ± 22.3 | – |",
     ]
-    assert lines[15] == "kept: the Gymnasium return over the MJX return, where the MJX return is positive."
+    assert lines[17] == (
+        "kept: the Gymnasium return over the MJX return, where the MJX return is positive and above its std over seeds."
+    )

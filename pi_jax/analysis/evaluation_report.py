@@ -55,7 +55,7 @@ def transfer_rows(evaluated: Sequence[tuple[Any, dict[str, Any]]]) -> tuple[list
             run.policy,
             _mean_std(e["branches"]["all"]),
             _mean_std(e["gymnasium"]),
-            _kept(e["branches"]["all"]["mean"], e["gymnasium"]["mean"]),
+            _kept(e["branches"]["all"], e["gymnasium"]["mean"]),
         ]
         for run, e in evaluated
         if "gymnasium" in e
@@ -63,10 +63,12 @@ def transfer_rows(evaluated: Sequence[tuple[Any, dict[str, Any]]]) -> tuple[list
     return header, rows
 
 
-def _kept(mjx_mean: float, gymnasium_mean: float) -> str:
-    """The Gymnasium return as a share of the MJX return; empty where the MJX return is not positive
-    (Reacher's are negative), as a share of it would read backwards: a better return, a smaller share."""
-    return f"{100 * gymnasium_mean / mjx_mean:.0f}%" if mjx_mean > 0 else ""
+def _kept(mjx: dict[str, Any], gymnasium_mean: float) -> str:
+    """The Gymnasium return as a share of the MJX return (eval.json's {"mean", "std"} over seeds).
+    Empty where the MJX return is not positive (Reacher's are negative), as a share of it would
+    read backwards (a better return, a smaller share), and where it is within its spread over
+    seeds of zero (a policy that learnt nothing), as a share of noise says nothing."""
+    return f"{100 * gymnasium_mean / mjx['mean']:.0f}%" if mjx["mean"] > max(mjx["std"], 0.0) else ""
 
 
 def write_evaluation(runs: Sequence[Any], out_dir: pathlib.Path) -> pathlib.Path | None:
@@ -81,7 +83,8 @@ def write_evaluation(runs: Sequence[Any], out_dir: pathlib.Path) -> pathlib.Path
     transfer = (
         "\n\nIn Gymnasium itself, the same saved policies (`python -m pi_jax.evaluate RUN_DIR --gymnasium`):\n\n"
         + "\n".join(table_lines(transfer_header, transfers))
-        + "\n\nkept: the Gymnasium return over the MJX return, where the MJX return is positive."
+        + "\n\nkept: the Gymnasium return over the MJX return, where the MJX return is positive and above its std"
+        " over seeds."
         if transfers
         else ""
     )
