@@ -68,7 +68,7 @@ def _kept(mjx: dict[str, Any], gymnasium_mean: float) -> str:
     Empty where the MJX return is not positive (Reacher's are negative), as a share of it would
     read backwards (a better return, a smaller share), and where it is within its spread over
     seeds of zero (a policy that learnt nothing), as a share of noise says nothing."""
-    return f"{100 * gymnasium_mean / mjx['mean']:.0f}%" if mjx["mean"] > max(mjx["std"], 0.0) else ""
+    return f"{100 * gymnasium_mean / mjx['mean']:.0f}%" if mjx["mean"] > mjx["std"] else ""
 
 
 def write_evaluation(runs: Sequence[Any], out_dir: pathlib.Path) -> pathlib.Path | None:

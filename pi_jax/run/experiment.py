@@ -333,8 +333,8 @@ def summarise(run: Run, start: float, compile_seconds: float, lstm_loops: lstm_p
     """summary.json: the run's status, totals, versions and the Table-1 metrics.
 
     A resumed run is trained in segments, one per process (`segments`: each one's updates and
-    times, pi_jax/run/segments.py). `wall_seconds` and `compile_seconds` add up every segment; `env_steps_per_second` is
-    the last segment's, since segments may run on different machines."""
+    times, pi_jax/run/segments.py). `wall_seconds` and `compile_seconds` add up every segment;
+    `env_steps_per_second` is the last segment's, since segments may run on different machines."""
     config = run.config
     first = jax.tree.map(lambda x: x[0], run.state.params)
     steps = run.run_updates * config.steps_per_update * config.seeds

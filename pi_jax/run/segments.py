@@ -10,6 +10,7 @@ row, read at the end of the row's chunk.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -39,7 +40,7 @@ def recovered_segments(rows: Sequence[dict[str, float]], steps_per_update: int) 
     there). It has no `compile_seconds`; `recovered` says where it came from. `steps_per_update`
     counts every seed's steps, as summary.json's rate does. Rows without a clock give none."""
     clock = {int(row["update"]): row.get("wall_seconds", float("nan")) for row in rows}
-    if not clock or any(value != value for value in clock.values()):  # NaN: no clock recorded
+    if not clock or any(math.isnan(value) for value in clock.values()):  # no clock recorded
         return []
     chunks: list[list[float]] = []  # [first update, last update, clock at its end]
     for update in sorted(clock):
