@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pi_jax.run.devices import seed_devices, split_seeds
+from pi_jax.run.devices import idle_devices_note, seed_devices, split_seeds
 
 
 def per_seed_program(states, offset):
@@ -35,3 +35,22 @@ def test_split_seeds_computes_what_one_device_does(num_seeds):
         assert got.shape == want.shape  # the padding seed (3 and 5 seeds on 2 devices) is dropped
         np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
         assert got.sharding.device_set == set(devices)  # a full copy on every device
+
+
+@pytest.mark.parametrize(
+    "num_seeds, num_devices, says",
+    [
+        (2, 2, None),
+        (4, 2, None),
+        (5, 1, None),
+        (1, 2, "1 seed(s) use 1 of this machine's 2 devices"),
+        (3, 2, "3 seeds on 2 devices take at least as long as 4 (2 per device"),
+        (5, 2, "5 seeds on 2 devices take at least as long as 6 (3 per device"),
+    ],
+)
+def test_idle_devices_note_says_when_seeds_leave_devices_without_real_work(num_seeds, num_devices, says):
+    note = idle_devices_note(num_seeds, num_devices)
+    if says is None:
+        assert note is None
+    else:
+        assert says in note

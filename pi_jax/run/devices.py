@@ -30,6 +30,27 @@ def seed_devices(num_seeds: int) -> list:
     return jax.local_devices()[: max(1, num_seeds)]
 
 
+def idle_devices_note(num_seeds: int, num_devices: int) -> str | None:
+    """A note when `num_seeds` leave some of the machine's `num_devices` devices without real
+    seeds to train, else None.
+
+    Each device trains ceil(S / D) seeds (acting one after another), so 3 seeds on 2 devices
+    take at least as long as 4, the fourth a discarded copy of the last, and 1 seed leaves all
+    but one device idle. A cell trained in parts fills the machine with parts of D seeds.
+    """
+    if num_seeds < num_devices:
+        return f"pi_jax: {num_seeds} seed(s) use {num_seeds} of this machine's {num_devices} devices"
+    per_device = -(-num_seeds // num_devices)
+    if num_seeds == per_device * num_devices:
+        return None
+    return (
+        f"pi_jax: {num_seeds} seeds on {num_devices} devices take at least as long as "
+        f"{per_device * num_devices} "
+        f"({per_device} per device, the padding a discarded copy of the last seed); "
+        f"a multiple of {num_devices} seeds keeps every device on real seeds"
+    )
+
+
 def _seed_mesh(devices: list) -> Mesh:
     return Mesh(np.asarray(devices), (SEED_AXIS,))
 

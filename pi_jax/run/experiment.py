@@ -27,7 +27,7 @@ from pi_jax.learners.ppo.trainer import PPOTrainer
 from pi_jax.models import lstm_path
 from pi_jax.models.networks import param_count
 from pi_jax.run import checkpoints, versions
-from pi_jax.run.devices import replicated, seed_devices, split_seeds
+from pi_jax.run.devices import idle_devices_note, replicated, seed_devices, split_seeds
 from pi_jax.run.directory import RunWriter, exclusive, read_metrics, read_summary
 from pi_jax.run.metrics import LearningCurves, all_finite, final_rewards, table_metrics
 from pi_jax.run.resources import peak_memory_mb
@@ -244,6 +244,9 @@ def open_run(
         f"{program.devices[0].platform.upper()} device(s) -> {run_dir}"
         + (f" (resuming after update {done_updates})" if resume else "")
     )
+    note = idle_devices_note(config.seeds, len(jax.local_devices()))
+    if note:
+        log(note)
     last_saved = done_updates if resume else None
     return Run(program, run_dir, manager, writer, curves, state, done_updates, last_saved)
 
