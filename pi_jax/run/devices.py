@@ -30,6 +30,11 @@ def seed_devices(num_seeds: int) -> list:
     return jax.local_devices()[: max(1, num_seeds)]
 
 
+def seeds_per_device(num_seeds: int, num_devices: int) -> int:
+    """How many seeds each device trains: ceil(S / D), the last device's padded with copies."""
+    return -(-num_seeds // num_devices)
+
+
 def idle_devices_note(num_seeds: int, num_devices: int) -> str | None:
     """A note when `num_seeds` leave some of the machine's `num_devices` devices without real
     seeds to train, else None.
@@ -40,12 +45,12 @@ def idle_devices_note(num_seeds: int, num_devices: int) -> str | None:
     """
     if num_seeds < num_devices:
         return f"pi_jax: {num_seeds} seed(s) use {num_seeds} of this machine's {num_devices} devices"
-    per_device = -(-num_seeds // num_devices)
-    if num_seeds == per_device * num_devices:
+    per_device = seeds_per_device(num_seeds, num_devices)
+    padded = per_device * num_devices
+    if num_seeds == padded:
         return None
     return (
-        f"pi_jax: {num_seeds} seeds on {num_devices} devices take at least as long as "
-        f"{per_device * num_devices} "
+        f"pi_jax: {num_seeds} seeds on {num_devices} devices take at least as long as {padded} "
         f"({per_device} per device, the padding a discarded copy of the last seed); "
         f"a multiple of {num_devices} seeds keeps every device on real seeds"
     )
@@ -72,7 +77,7 @@ def split_seeds(fn: Callable, num_seeds: int, devices: list, donate: bool = True
     the partitioner emit thousands of small fusions for the trainer's ~300
     state leaves, and compile much longer (docs/performance.md).
     """
-    per_device = -(-num_seeds // len(devices))
+    per_device = seeds_per_device(num_seeds, len(devices))
 
     def own_seeds(states, args):
         first = jax.lax.axis_index(SEED_AXIS) * per_device
