@@ -5,7 +5,7 @@ spiky inputs once normalised?
 
 For each seed of each run (its latest checkpoint): how many observation entries the running
 normaliser holds at its std floor (constant in every training observation), then the normalised
-observation, (obs - mean) / std clipped to +-OBS_CLIP as in training, over STEPS steps of the
+observation (`normalize_observations`, as in training), over STEPS steps of the
 deterministic policy in Gymnasium's Ant-v5 (reset at each episode end, seed 0): the mean |z|, its
 RMS, the fraction of entries beyond 3 and at the clip, for the 27 joint positions and velocities
 and the 78 contact forces apart. Also each seed's per-dimension std: the KL of a mean shift
@@ -18,23 +18,24 @@ import gymnasium as gym
 import numpy as np
 
 import pi_jax
-from pi_jax.learners.acting import OBS_CLIP
+from pi_jax.learners.acting import OBS_CLIP, normalize_observations
 from pi_jax.run.directory import load_run_config
 
 STEPS = 1000
 GROUPS = {"qpos, qvel": slice(0, 27), "contact forces": slice(27, None)}
 STD_FLOOR = 1.0001e-6
+"""Just above brax running_statistics' default std_min_value, 1e-6: a std there saw no variation."""
 
 
 def normalised_observations(policy, steps: int = STEPS) -> np.ndarray:
     """[steps, obs_size] observations the policy sees while acting in Gymnasium's Ant-v5."""
-    mean, std = np.asarray(policy.obs_stats.mean), np.asarray(policy.obs_stats.std)
     env = gym.make("Ant-v5")
     obs, _ = env.reset(seed=0)
     carry, seen = policy.initial_carry(), []
     for _ in range(steps):
-        seen.append(np.clip((obs - mean) / std, -OBS_CLIP, OBS_CLIP))
-        action, carry = policy(obs.astype(np.float32), carry)
+        obs = obs.astype(np.float32)
+        seen.append(np.asarray(normalize_observations(obs, policy.obs_stats)))
+        action, carry = policy(obs, carry)
         obs, _, terminated, truncated, _ = env.step(np.clip(action, -1.0, 1.0))
         if terminated or truncated:
             obs, _ = env.reset()
