@@ -33,6 +33,7 @@ DIAGNOSTIC_COLUMNS = (
     ),
     *(f"action_change_{branch}" for branch in ("linear", "nonlinear", "lstm")),
     "final_kl",
+    "exact_kl",
     "kl_past_target",
     "steps_taken",
 )

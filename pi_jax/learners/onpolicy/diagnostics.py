@@ -12,12 +12,19 @@ seed:
     final_kl                KL(old || new) over the whole rollout once the update is done, by the
                             same (r - 1) - log r estimator as `approx_kl` (which PPO averages
                             over its minibatch steps, each measured before the step)
+    exact_kl                KL(old || new) of the two Gaussians in closed form at each of the
+                            rollout's observations, mean over them: how far the policy moved
     kl_past_target          the fraction of gradient steps taken when the minibatch's KL already
                             exceeded KL_TARGET (a common PPO target, e.g. Stable-Baselines3's)
     steps_taken             the fraction of the update's gradient steps taken (PPO with
                             `target_kl` stops early; 1 otherwise)
 
 A group that the policy lacks is NaN (an empty cell in metrics.csv).
+
+`final_kl` and `approx_kl` are read at the very actions the update learned from. An update that
+raises the probability of those particular samples (it fits their noise as well as their
+advantages) scores higher there than on fresh actions, so they can exceed `exact_kl`, which does
+not depend on the sampled actions; their ratio measures how much of the update's KL is that fit.
 """
 
 from __future__ import annotations
@@ -37,6 +44,7 @@ COLUMNS = (
     *(f"update_norm_{group}" for group in GROUPS),
     *(f"action_change_{group}" for group in ACTION_GROUPS),
     "final_kl",
+    "exact_kl",
     "kl_past_target",
     "steps_taken",
 )
@@ -62,9 +70,17 @@ def branch_outputs(params: dict, data: SequenceBatch, policy_apply) -> dict[str,
     return {BRANCH_GROUPS[name]: out for name, out in outputs.items()}
 
 
+def gaussian_kl(mean_old: jax.Array, log_std_old: jax.Array, mean_new: jax.Array, log_std_new: jax.Array):
+    """KL(old || new) [...] of diagonal Gaussians with means [..., A] and log-stds [A], summed
+    over the A dimensions: log(s'/s) + (s^2 + (m' - m)^2) / (2 s'^2) - 1/2 in each."""
+    ratio = jnp.exp(2.0 * (log_std_old - log_std_new))
+    per_dim = log_std_new - log_std_old + 0.5 * (ratio + jnp.square(mean_new - mean_old) * jnp.exp(-2.0 * log_std_new))
+    return jnp.sum(per_dim - 0.5, axis=-1)
+
+
 def update_diagnostics(before: dict, after: dict, data: SequenceBatch, policy_apply) -> dict[str, jax.Array]:
-    """update_norm_*, action_change_* and final_kl of the update from params `before` to `after`
-    on the rollout `data` [T, N, ...] it learned from (two passes of the policy over it)."""
+    """update_norm_*, action_change_*, final_kl and exact_kl of the update from params `before`
+    to `after` on the rollout `data` [T, N, ...] it learned from (two passes of the policy over it)."""
     outputs_before = branch_outputs(before, data, policy_apply)
     outputs_after = branch_outputs(after, data, policy_apply)
     change = jax.tree.map(jnp.subtract, after, before)
@@ -76,7 +92,8 @@ def update_diagnostics(before: dict, after: dict, data: SequenceBatch, policy_ap
         )
         for group in ACTION_GROUPS
     }
-    mean = sum(outputs_after.values())
-    log_ratio = gaussian(mean, after["log_std"]).log_prob(data.actions).sum(-1) - data.log_probs
+    mean_before, mean_after = sum(outputs_before.values()), sum(outputs_after.values())
+    log_ratio = gaussian(mean_after, after["log_std"]).log_prob(data.actions).sum(-1) - data.log_probs
     final_kl = ((jnp.exp(log_ratio) - 1.0) - log_ratio).mean()
-    return {**group_norms(change, "update_norm"), **action_change, "final_kl": final_kl}
+    exact_kl = gaussian_kl(mean_before, before["log_std"], mean_after, after["log_std"]).mean()
+    return {**group_norms(change, "update_norm"), **action_change, "final_kl": final_kl, "exact_kl": exact_kl}
