@@ -100,8 +100,9 @@ def kl_table(means: dict, window: tuple[int, int] = WINDOW) -> str | None:
     return (
         "\n".join(table_lines(["task", *policies], rows))
         + f"\n\napprox_kl / clip_fraction, each the mean over updates {first}-{last} and every seed "
-        "(metrics.csv; pi_jax/analysis/update_sizes.py): how far each update moved the policy. A dash: no "
-        "such run, or one too short.\n"
+        "(metrics.csv; pi_jax/analysis/update_sizes.py): how far each update moved the policy, read at the "
+        "actions it learned from (on Ant-v5 two to three times the move itself for MLP and SCN, "
+        "docs/stability.md). A dash: no such run, or one too short.\n"
     )
 
 
