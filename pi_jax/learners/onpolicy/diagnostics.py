@@ -72,10 +72,12 @@ def branch_outputs(params: dict, data: SequenceBatch, policy_apply) -> dict[str,
 
 def gaussian_kl(mean_old: jax.Array, log_std_old: jax.Array, mean_new: jax.Array, log_std_new: jax.Array):
     """KL(old || new) [...] of diagonal Gaussians with means [..., A] and log-stds [A], summed
-    over the A dimensions: log(s'/s) + (s^2 + (m' - m)^2) / (2 s'^2) - 1/2 in each."""
-    ratio = jnp.exp(2.0 * (log_std_old - log_std_new))
-    per_dim = log_std_new - log_std_old + 0.5 * (ratio + jnp.square(mean_new - mean_old) * jnp.exp(-2.0 * log_std_new))
-    return jnp.sum(per_dim - 0.5, axis=-1)
+    over the A dimensions: log(s'/s) + (s^2 + (m' - m)^2) / (2 s'^2) - 1/2 in each, its std part
+    written with expm1 so that a small change of the std keeps its (second-order) KL in float32."""
+    change = log_std_new - log_std_old
+    std_part = change + 0.5 * jnp.expm1(-2.0 * change)
+    mean_part = 0.5 * jnp.square(mean_new - mean_old) * jnp.exp(-2.0 * log_std_new)
+    return jnp.sum(std_part + mean_part, axis=-1)
 
 
 def update_diagnostics(before: dict, after: dict, data: SequenceBatch, policy_apply) -> dict[str, jax.Array]:
