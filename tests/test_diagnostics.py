@@ -82,23 +82,3 @@ def test_an_update_of_the_linear_branch_alone_moves_only_its_output(pi):
     unchanged = diagnostics.update_diagnostics(before, before, data, policy.apply)
     assert float(unchanged["final_kl"]) == pytest.approx(0.0, abs=1e-7)
     assert float(unchanged["exact_kl"]) == pytest.approx(0.0, abs=1e-7)
-
-
-def test_gaussian_kl_is_the_closed_form_and_what_fresh_samples_estimate():
-    """N(0, 1) -> N(1, 2): log 2 + (1 + 1) / (2 * 4) - 1/2; a tiny change of the std alone; and,
-    in two dims with both the mean and the std moved, the (r - 1) - log r estimator on fresh
-    samples of the old Gaussian agrees."""
-    one = diagnostics.gaussian_kl(jnp.zeros((1,)), jnp.zeros(1), jnp.ones((1,)), jnp.log(jnp.full(1, 2.0)))
-    assert float(one) == pytest.approx(np.log(2.0) + 0.25 - 0.5, rel=1e-6)
-    # A log-std change d alone has a KL of d^2 - 2 d^3 / 3 + ...: kept in float32 (1/2 - 1/2 loses it).
-    tiny = diagnostics.gaussian_kl(jnp.zeros((3,)), jnp.zeros(3), jnp.zeros((3,)), jnp.full(3, 1e-4))
-    assert float(tiny) == pytest.approx(3e-8, rel=1e-3)
-
-    old_mean, old_log_std = jnp.array([0.3, -0.2]), jnp.array([-1.0, -0.5])
-    new_mean, new_log_std = jnp.array([0.5, -0.1]), jnp.array([-1.2, -0.4])
-    samples = old_mean + jnp.exp(old_log_std) * jax.random.normal(jax.random.PRNGKey(3), (200_000, 2))
-    old, new = gaussian(old_mean, old_log_std), gaussian(new_mean, new_log_std)
-    log_ratio = new.log_prob(samples).sum(-1) - old.log_prob(samples).sum(-1)
-    estimate = float(jnp.mean(jnp.expm1(log_ratio) - log_ratio))
-    exact = float(diagnostics.gaussian_kl(old_mean, old_log_std, new_mean, new_log_std))
-    assert exact > 0.1 and estimate == pytest.approx(exact, rel=0.02)

@@ -2,6 +2,7 @@
 
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -21,6 +22,26 @@ def test_gaussian_log_prob_and_entropy():
     np.testing.assert_allclose(log_prob, [[-0.5 - 0.5 * LOG_2PI, -0.5 - math.log(2) - 0.5 * LOG_2PI]], rtol=1e-6)
     # entropy of N(m, s^2): log(s) + log(2 pi e)/2, whatever the mean
     np.testing.assert_allclose(dist.entropy(), [[0.5 * (LOG_2PI + 1), math.log(2) + 0.5 * (LOG_2PI + 1)]], rtol=1e-6)
+
+
+def test_gaussian_kl_is_the_closed_form_and_what_fresh_samples_estimate():
+    """N(0, 1) -> N(1, 2): log 2 + (1 + 1) / (2 * 4) - 1/2; a tiny change of the std alone; and,
+    in two dims with both the mean and the std moved, the (r - 1) - log r estimator on fresh
+    samples of the old Gaussian agrees."""
+    one = gaussian(jnp.zeros((1,)), jnp.zeros(1)).kl(gaussian(jnp.ones((1,)), jnp.log(jnp.full(1, 2.0)))).sum()
+    assert float(one) == pytest.approx(np.log(2.0) + 0.25 - 0.5, rel=1e-6)
+    # A log-std change d alone has a KL of d^2 - 2 d^3 / 3 + ...: kept in float32 (1/2 - 1/2 loses it).
+    tiny = gaussian(jnp.zeros((3,)), jnp.zeros(3)).kl(gaussian(jnp.zeros((3,)), jnp.full(3, 1e-4))).sum()
+    assert float(tiny) == pytest.approx(3e-8, rel=1e-3)
+
+    old_mean, old_log_std = jnp.array([0.3, -0.2]), jnp.array([-1.0, -0.5])
+    new_mean, new_log_std = jnp.array([0.5, -0.1]), jnp.array([-1.2, -0.4])
+    samples = old_mean + jnp.exp(old_log_std) * jax.random.normal(jax.random.PRNGKey(3), (200_000, 2))
+    old, new = gaussian(old_mean, old_log_std), gaussian(new_mean, new_log_std)
+    log_ratio = new.log_prob(samples).sum(-1) - old.log_prob(samples).sum(-1)
+    estimate = float(jnp.mean(jnp.expm1(log_ratio) - log_ratio))
+    exact = float(old.kl(new).sum())
+    assert exact > 0.1 and estimate == pytest.approx(exact, rel=0.02)
 
 
 def constant_policy(params, carry, obs, starts):

@@ -70,16 +70,6 @@ def branch_outputs(params: dict, data: SequenceBatch, policy_apply) -> dict[str,
     return {BRANCH_GROUPS[name]: out for name, out in outputs.items()}
 
 
-def gaussian_kl(mean_old: jax.Array, log_std_old: jax.Array, mean_new: jax.Array, log_std_new: jax.Array):
-    """KL(old || new) [...] of diagonal Gaussians with means [..., A] and log-stds [A], summed
-    over the A dimensions: log(s'/s) + (s^2 + (m' - m)^2) / (2 s'^2) - 1/2 in each, its std part
-    written with expm1 so that a small change of the std keeps its (second-order) KL in float32."""
-    change = log_std_new - log_std_old
-    std_part = change + 0.5 * jnp.expm1(-2.0 * change)
-    mean_part = 0.5 * jnp.square(mean_new - mean_old) * jnp.exp(-2.0 * log_std_new)
-    return jnp.sum(std_part + mean_part, axis=-1)
-
-
 def update_diagnostics(before: dict, after: dict, data: SequenceBatch, policy_apply) -> dict[str, jax.Array]:
     """update_norm_*, action_change_*, final_kl and exact_kl of the update from params `before`
     to `after` on the rollout `data` [T, N, ...] it learned from (two passes of the policy over it)."""
@@ -97,5 +87,6 @@ def update_diagnostics(before: dict, after: dict, data: SequenceBatch, policy_ap
     mean_before, mean_after = sum(outputs_before.values()), sum(outputs_after.values())
     log_ratio = gaussian(mean_after, after["log_std"]).log_prob(data.actions).sum(-1) - data.log_probs
     final_kl = ((jnp.exp(log_ratio) - 1.0) - log_ratio).mean()
-    exact_kl = gaussian_kl(mean_before, before["log_std"], mean_after, after["log_std"]).mean()
+    old, new = gaussian(mean_before, before["log_std"]), gaussian(mean_after, after["log_std"])
+    exact_kl = old.kl(new).sum(-1).mean()
     return {**group_norms(change, "update_norm"), **action_change, "final_kl": final_kl, "exact_kl": exact_kl}

@@ -31,6 +31,14 @@ class DiagonalGaussian(NamedTuple):
         """Per-component entropy [..., A]."""
         return jnp.broadcast_to(self.log_std + 0.5 * jnp.log(2.0 * jnp.pi * jnp.e), self.mean.shape)
 
+    def kl(self, other: DiagonalGaussian) -> jax.Array:
+        """Per-component KL(self || other) [..., A]: log(s'/s) + (s^2 + (m' - m)^2) / (2 s'^2) - 1/2,
+        its std part written with expm1 so that a small change of the std keeps its
+        (second-order) KL in float32."""
+        change = other.log_std - self.log_std
+        std_part = change + 0.5 * jnp.expm1(-2.0 * change)
+        return std_part + 0.5 * jnp.square(other.mean - self.mean) * jnp.exp(-2.0 * other.log_std)
+
 
 def gaussian(mean: jax.Array, log_std: jax.Array) -> DiagonalGaussian:
     """The policy's action distribution for `mean` [..., A] and a state-independent `log_std` [A]."""
