@@ -24,6 +24,9 @@ from pi_jax.run.directory import load_run_config, read_metrics
 from pi_jax.run.experiment import train
 from pi_jax.tasks import gymnasium_v5
 
+# isort: split
+from mean_shift_kl import mean_shift_kl  # the sibling probe (this script's directory is on sys.path)
+
 SPANS = ((1, 100), (100, 200), (200, 300))
 ACTION_SIZE = 8
 
@@ -37,7 +40,7 @@ def span_means(rows: list[dict], first: int, last: int) -> dict[str, float]:
     rows = [row for row in rows if first <= row["update"] <= last]
     mean = lambda name: statistics.mean(row[name] for row in rows)  # noqa: E731
     returns = [row["episode_return"] for row in rows if not math.isnan(row["episode_return"])]
-    shift = [ACTION_SIZE / 2 * (row["action_change_nonlinear"] / math.exp(row["log_std"])) ** 2 for row in rows]
+    shift = [mean_shift_kl(row, ACTION_SIZE) for row in rows]
     exact = [row.get("exact_kl", math.nan) for row in rows]
     return {
         "return": statistics.mean(returns),
