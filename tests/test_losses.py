@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pi_jax import config as config_lib
-from pi_jax.learners.onpolicy.gaussian import gaussian
+from pi_jax.learners.onpolicy.gaussian import gaussian, sampled_kl
 from pi_jax.learners.onpolicy.rollout import SequenceBatch
 from pi_jax.learners.ppo.losses import ppo_loss
 
@@ -26,8 +26,8 @@ def test_gaussian_log_prob_and_entropy():
 
 def test_gaussian_kl_is_the_closed_form_and_what_fresh_samples_estimate():
     """N(0, 1) -> N(1, 2): log 2 + (1 + 1) / (2 * 4) - 1/2; a tiny change of the std alone; and,
-    in two dims with both the mean and the std moved, the (r - 1) - log r estimator on fresh
-    samples of the old Gaussian agrees."""
+    in two dims with both the mean and the std moved, `sampled_kl` (the (r - 1) - log r
+    estimator) on fresh samples of the old Gaussian agrees."""
     one = gaussian(jnp.zeros((1,)), jnp.zeros(1)).kl(gaussian(jnp.ones((1,)), jnp.log(jnp.full(1, 2.0)))).sum()
     assert float(one) == pytest.approx(np.log(2.0) + 0.25 - 0.5, rel=1e-6)
     # A log-std change d alone has a KL of d^2 - 2 d^3 / 3 + ...: kept in float32 (1/2 - 1/2 loses it).
@@ -39,9 +39,13 @@ def test_gaussian_kl_is_the_closed_form_and_what_fresh_samples_estimate():
     samples = old_mean + jnp.exp(old_log_std) * jax.random.normal(jax.random.PRNGKey(3), (200_000, 2))
     old, new = gaussian(old_mean, old_log_std), gaussian(new_mean, new_log_std)
     log_ratio = new.log_prob(samples).sum(-1) - old.log_prob(samples).sum(-1)
-    estimate = float(jnp.mean(jnp.expm1(log_ratio) - log_ratio))
+    estimate = float(sampled_kl(log_ratio))
     exact = float(old.kl(new).sum())
     assert exact > 0.1 and estimate == pytest.approx(exact, rel=0.02)
+    # Each sample's term is (r - 1) - log r >= 0, zero only where the policies agree (r = 1).
+    assert float(sampled_kl(jnp.zeros(4))) == 0.0
+    # r = 1/2 and r = 2: ((1/2 - 1) + log 2 + (2 - 1) - log 2) / 2 = 1/4.
+    assert float(sampled_kl(jnp.log(jnp.array([0.5, 2.0])))) == pytest.approx(0.25, rel=1e-6)
 
 
 def constant_policy(params, carry, obs, starts):

@@ -34,7 +34,7 @@ import optax
 from pi_jax.config import Config
 from pi_jax.learners.acktr import curvature, kfac
 from pi_jax.learners.onpolicy.diagnostics import group_norms, update_diagnostics
-from pi_jax.learners.onpolicy.gaussian import gaussian
+from pi_jax.learners.onpolicy.gaussian import gaussian, sampled_kl
 from pi_jax.learners.onpolicy.rollout import SequenceBatch
 from pi_jax.learners.onpolicy.trainer import OnPolicyTrainer, TrainState, over_seeds
 from pi_jax.tasks.envs import Env
@@ -58,10 +58,10 @@ def acktr_loss(params: dict, batch: SequenceBatch, policy_apply, value_apply, co
 
 def policy_kl(params: dict, batch: SequenceBatch, policy_apply) -> jax.Array:
     """Mean over the rollout of KL(old || new) estimated from the old policy's samples: the
-    (r - 1) - log r estimator, as PPO's `approx_kl`."""
+    estimator PPO logs as `approx_kl` (`sampled_kl`)."""
     _, mean = policy_apply(params["policy"], batch.carry, batch.obs, batch.starts)
     log_ratio = gaussian(mean, params["log_std"]).log_prob(batch.actions).sum(-1) - batch.log_probs
-    return ((jnp.exp(log_ratio) - 1.0) - log_ratio).mean()
+    return sampled_kl(log_ratio)
 
 
 class ACKTRTrainer(OnPolicyTrainer):

@@ -32,7 +32,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from pi_jax.learners.onpolicy.gaussian import gaussian
+from pi_jax.learners.onpolicy.gaussian import gaussian, sampled_kl
 from pi_jax.learners.onpolicy.param_groups import BRANCH_GROUPS, GROUPS, split_groups
 from pi_jax.learners.onpolicy.rollout import SequenceBatch
 
@@ -86,7 +86,6 @@ def update_diagnostics(before: dict, after: dict, data: SequenceBatch, policy_ap
     }
     mean_before, mean_after = sum(outputs_before.values()), sum(outputs_after.values())
     log_ratio = gaussian(mean_after, after["log_std"]).log_prob(data.actions).sum(-1) - data.log_probs
-    final_kl = ((jnp.exp(log_ratio) - 1.0) - log_ratio).mean()
     old, new = gaussian(mean_before, before["log_std"]), gaussian(mean_after, after["log_std"])
-    exact_kl = old.kl(new).sum(-1).mean()
-    return {**group_norms(change, "update_norm"), **action_change, "final_kl": final_kl, "exact_kl": exact_kl}
+    kls = {"final_kl": sampled_kl(log_ratio), "exact_kl": old.kl(new).sum(-1).mean()}
+    return {**group_norms(change, "update_norm"), **action_change, **kls}

@@ -40,6 +40,13 @@ class DiagonalGaussian(NamedTuple):
         return std_part + 0.5 * jnp.square(other.mean - self.mean) * jnp.exp(-2.0 * other.log_std)
 
 
+def sampled_kl(log_ratio: jax.Array) -> jax.Array:
+    """Mean KL(old || new) estimated from the old policy's samples, `log_ratio` [...] being
+    log new(a) - log old(a) at each sampled action: the (r - 1) - log r estimator, unbiased
+    and never negative (Schulman's k3), which PPO logs as `approx_kl`."""
+    return ((jnp.exp(log_ratio) - 1.0) - log_ratio).mean()
+
+
 def gaussian(mean: jax.Array, log_std: jax.Array) -> DiagonalGaussian:
     """The policy's action distribution for `mean` [..., A] and a state-independent `log_std` [A]."""
     return DiagonalGaussian(mean, log_std)

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 
 from pi_jax.config import Config
-from pi_jax.learners.onpolicy.gaussian import gaussian
+from pi_jax.learners.onpolicy.gaussian import gaussian, sampled_kl
 from pi_jax.learners.onpolicy.rollout import SequenceBatch
 
 
@@ -47,7 +47,7 @@ def ppo_loss(
         "policy_loss": policy_loss,
         "value_loss": value_loss,
         "entropy": entropy,
-        "approx_kl": ((ratio - 1.0) - log_ratio).mean(),
+        "approx_kl": sampled_kl(log_ratio),
         "clip_fraction": (jnp.abs(ratio - 1.0) > config.clip_epsilon).mean(),
     }
     return loss, diagnostics
