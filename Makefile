@@ -1,6 +1,13 @@
 # `make train` and `make test` each set up their own virtual environment first,
 # from requirements.lock: the exact versions (and hashes) pi_jax is tested with.
-PYTHON ?= python3
+# The interpreter: PYTHON=... if given, else the first of these that is Python >= 3.12 (jax 0.11
+# and later need it; pyenv's versions count too, as its shims answer only for the active one).
+PYTHON_CANDIDATES := python3.12 python3.13 python3.14 python3 \
+	$(sort $(wildcard $(HOME)/.pyenv/versions/3.1[2-9]*/bin/python3))
+is_python_312 = $(shell $(1) -c 'import sys; print(sys.version_info >= (3, 12))' 2> /dev/null)
+ifndef PYTHON
+PYTHON := $(firstword $(foreach p,$(PYTHON_CANDIDATES),$(if $(filter True,$(call is_python_312,$(p))),$(p))))
+endif
 VENV ?= .venv
 BIN := $(VENV)/bin
 LOCK := requirements.lock
@@ -8,7 +15,9 @@ LOCK := requirements.lock
 .PHONY: setup train test test-fast lint results lock clean
 
 $(BIN)/.installed: pyproject.toml $(LOCK)
-	$(PYTHON) -m venv $(VENV)
+	@test -n "$(PYTHON)" || { echo "pi_jax needs Python >= 3.12 and found none: install python3.12 (apt, pyenv \
+	or uv python install 3.12) or name one with make PYTHON=/path/to/python3.12" >&2; exit 1; }
+	$(PYTHON) -m venv --clear $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet --require-hashes --only-binary :all: -r $(LOCK)
 	$(BIN)/pip install --quiet --no-deps -e .
@@ -76,7 +85,7 @@ results: setup
 		--out docs/ablations --readme docs/results.md)
 
 # Re-resolve the lock from pyproject.toml's ranges (the latest versions they allow,
-# for every platform and Python >= 3.11). Needs uv (`pip install uv`).
+# for every platform and Python >= 3.12). Needs uv (`pip install uv`).
 lock:
 	uv pip compile pyproject.toml --extra test --universal --generate-hashes \
 		--custom-compile-command "make lock" --output-file $(LOCK)

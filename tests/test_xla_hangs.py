@@ -1,64 +1,51 @@
-"""The deadlock of jaxlib's batched LAPACK kernels on XLA:CPU's thread pool still happens on the
-locked jaxlib (docs/xla-hangs.md), and the way pi_jax avoids it still avoids it.
+"""The batched LAPACK programs that deadlocked jaxlib 0.10.0-0.11.0 on XLA:CPU's thread pool finish
+on the locked jaxlib, with the same answer as one matrix per call (docs/xla-hangs.md).
 
-Each reproducer in tests/reproducers/ is run twice in a fresh interpreter: as pi_jax runs
-such work (`avoided`, one matrix per LAPACK call), which must finish, and as the batched
-program that hangs, which must not finish in five times the first run's time, in one of three
-tries (it is a race). When a jaxlib upgrade fixes the deadlock, that fails and says what can go.
+Each reproducer in tests/reproducers/ runs in a fresh interpreter, once one matrix per LAPACK
+call and then batched, three times (the deadlock was a race: one hang in three tries is a
+failure). A jaxlib that brings the deadlock back fails here in minutes, not in a stalled run.
 """
 
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 REPRODUCERS = Path(__file__).parent / "reproducers"
+SCRIPTS = ["lapack_eigh_on_every_device.py", "lapack_qr_under_concurrent_scheduling.py"]
 TRIES = 3
-WORKAROUNDS = {
-    "lapack_eigh_on_every_device.py": "K-FAC's eigh runs one matrix per call (pi_jax/learners/acktr/kfac.py)",
-    "lapack_qr_under_concurrent_scheduling.py": "the init program runs the seeds one after another "
-    "(pi_jax/run/experiment.py)",
-}
+TIMEOUT_S = 120  # each finishes in under 5 s here; the deadlock never finished at all
 
 pytestmark = [
-    pytest.mark.slow,  # subprocesses, and a wait of at least 30 s each
+    pytest.mark.slow,  # subprocesses
     pytest.mark.skipif(
         len(os.sched_getaffinity(0)) < 2, reason="with one CPU jaxlib runs every batch inline: nothing can deadlock"
     ),
 ]
 
 
-def run_reproducer(script: str, mode: str, timeout: float) -> tuple[subprocess.CompletedProcess | None, float]:
-    """(the finished process, or None if it ran past `timeout`; its seconds)."""
+def run_reproducer(script: str, mode: str) -> str:
+    """What the reproducer printed; fails the test if it ran past TIMEOUT_S or failed."""
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}  # each script sets its own
-    start = time.monotonic()
     try:
         done = subprocess.run(
-            [sys.executable, str(REPRODUCERS / script), mode], capture_output=True, text=True, timeout=timeout, env=env
+            [sys.executable, str(REPRODUCERS / script), mode],
+            capture_output=True,
+            text=True,
+            timeout=TIMEOUT_S,
+            env=env,
         )
     except subprocess.TimeoutExpired:
-        return None, time.monotonic() - start
-    return done, time.monotonic() - start
+        pytest.fail(f"{script} {mode} did not finish in {TIMEOUT_S} s: this jaxlib deadlocks again (docs/xla-hangs.md)")
+    assert done.returncode == 0, f"{script} {mode} failed:\n{done.stderr[-2000:]}"
+    assert done.stdout.startswith("finished"), done.stdout
+    return done.stdout
 
 
-@pytest.mark.parametrize("script", sorted(WORKAROUNDS))
-def test_batched_lapack_still_deadlocks_and_one_matrix_per_call_does_not(script):
-    avoided, seconds = run_reproducer(script, "avoided", timeout=300)
-    assert avoided is not None and avoided.returncode == 0, f"{script} avoided did not finish: {avoided}"
-    assert avoided.stdout.startswith("finished")
-
-    patience = max(30.0, 5 * seconds)  # compile and run of the avoided program, five times over
-    finished = []
-    for _ in range(TRIES):  # a deadlock is a race: one try that hangs is enough
-        hung, _ = run_reproducer(script, "hang", timeout=patience)
-        if hung is None:
-            return
-        finished.append(hung.returncode)
-    pytest.fail(
-        f"{script} hang finished {TRIES} times in under {patience:.0f} s (exit statuses {finished}): this jaxlib "
-        f"no longer deadlocks on batched LAPACK calls. The workaround can go: {WORKAROUNDS[script]}; update "
-        "docs/xla-hangs.md and delete this reproducer."
-    )
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_batched_lapack_finishes_with_the_answer_of_one_matrix_per_call(script):
+    one_at_a_time = run_reproducer(script, "one-at-a-time")
+    for _ in range(TRIES):
+        assert run_reproducer(script, "batched") == one_at_a_time
