@@ -62,6 +62,34 @@ def _let_brax_fluid_run_on_jax_0_10() -> None:
 _let_brax_fluid_run_on_jax_0_10()
 
 
+class _ModelWithUniformSolmix:
+    """A read-only view of an MjModel that also answers `geom_solmix`: 1 for every geom."""
+
+    def __init__(self, model):
+        self._model = model
+
+    def __getattr__(self, name: str):
+        if name == "geom_solmix":
+            return np.ones(self._model.ngeom)
+        return getattr(self._model, name)
+
+
+def _let_brax_validate_models_of_mujoco_4_1() -> None:
+    """brax 0.14.2's `mjcf.validate_model` refuses a model whose geoms mix their contact
+    parameters unequally, reading `MjModel.geom_solmix`, a field MuJoCo 4.1 removed (brax-swimmer,
+    on brax's `generalized` pipeline, fails with an AttributeError). Without the field there is
+    nothing to mix unequally, so the check is given a view in which every geom's solmix is 1."""
+    import mujoco
+    from brax.io import mjcf
+
+    if not hasattr(mujoco.MjModel, "geom_solmix"):
+        validate = mjcf.validate_model
+        mjcf.validate_model = lambda model: validate(_ModelWithUniformSolmix(model))
+
+
+_let_brax_validate_models_of_mujoco_4_1()
+
+
 @struct.dataclass
 class EnvState:
     """State of one environment (a leading [N] axis once vmapped)."""
