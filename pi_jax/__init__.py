@@ -19,10 +19,10 @@ def _add_xla_flag(name: str, value: str) -> None:
 # XLA reads these flags when its CPU backend starts, so they are set at import,
 # before the first computation. A value the user put in XLA_FLAGS is kept.
 #
-# XLA's concurrency-optimised scheduler off: with it, the QRs of the 5-seed hopper `pi`
-# init ran at once and deadlocked jaxlib 0.10's batched LAPACK kernels. The init now runs
-# its seeds one after another, which avoids that at its source (docs/xla-hangs.md); the flag
-# stays because every committed result and benchmark was compiled with it.
+# XLA's concurrency-optimised scheduler off, as every committed result and benchmark was
+# compiled. On the locked jaxlib it costs nothing measurable either way (the hopper `pi`
+# trainer: 9,294 env steps/s off, 8,931 on; docs/performance.md); the deadlock it once
+# dodged is fixed there (docs/xla-hangs.md).
 _add_xla_flag("xla_cpu_enable_concurrency_optimized_scheduler", "false")
 if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
     # MuJoCo picks its OpenGL backend once, when it is first imported (brax imports it): EGL

@@ -136,8 +136,9 @@ def test_the_kl_adaptive_step_size_follows_acktr_conts_rule():
 
 
 def test_eigh_under_vmap_is_one_matrix_per_lapack_call_with_the_same_eigenpairs():
-    """Batched eigh calls can deadlock jaxlib 0.10 (docs/xla-hangs.md): vmapped, kfac.eigh runs
-    one matrix per LAPACK call, and gives what an eigh of each matrix alone gives, bit for bit."""
+    """Vmapped, kfac.eigh runs one matrix per LAPACK call (batched calls deadlocked jaxlib 0.10 and
+    are slower on the locked one, docs/xla-hangs.md) and gives what an eigh of each matrix alone
+    gives, bit for bit."""
     a = jax.random.normal(jax.random.PRNGKey(0), (2, 3, 40, 40))
     a = a @ jnp.swapaxes(a, -1, -2)
     batched = jax.jit(jax.vmap(jax.vmap(kfac.eigh)))

@@ -89,9 +89,7 @@ def test_a_partial_chunk_runs_only_its_updates(tiny_config, single_seed_program)
 
 
 def test_the_init_program_trains_exactly_as_an_optimised_vmapped_init(tiny_config, single_seed_program):
-    """`Program.init` runs the seeds one after another (a batched QR can deadlock jaxlib 0.10,
-    docs/xla-hangs.md) and is compiled with less optimisation (it runs once); neither changes
-    a result.
+    """`Program.init` is compiled with less optimisation (it runs once); that changes no result.
 
     The parameters are equal bit for bit. Some physics quantities that MJX derives
     from the positions and velocities round differently; no step reads them back,

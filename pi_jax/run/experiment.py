@@ -95,18 +95,6 @@ class Program:
         return jax.eval_shape(self.init, seed_keys(num_seeds))
 
 
-def init_seeds(trainer: OnPolicyTrainer):
-    """`trainer.init` of keys [S, 2], the seeds one after another (`lax.map`).
-
-    The networks' orthogonal initialisers take a QR of each weight matrix. Vmapped over the
-    seeds these would be batched QRs, which jaxlib 0.10 splits over XLA's thread pool while
-    blocking threads of that pool: with several running at once (XLA's concurrency-optimised
-    scheduler) the init program never finishes (docs/xla-hangs.md). One seed at a time gives
-    each QR one matrix, which runs inline; the parameters are the same bit for bit.
-    """
-    return lambda keys: jax.lax.map(trainer.init, keys)
-
-
 TRAINERS = {"ppo": PPOTrainer, "acktr": ACKTRTrainer}
 """The learner of each `config.algorithm`; both act, normalise and chunk with PPOTrainer's code."""
 
@@ -115,7 +103,7 @@ def build_program(config: Config) -> Program:
     env = Env.from_config(config)
     trainer = TRAINERS[config.algorithm](config, env)
     devices = seed_devices(config.seeds)
-    init = jax.jit(init_seeds(trainer), compiler_options=INIT_COMPILER_OPTIONS)
+    init = jax.jit(jax.vmap(trainer.init), compiler_options=INIT_COMPILER_OPTIONS)
     chunk = split_seeds(trainer.run_chunk, config.seeds, devices)
     program = Program(trainer, init, chunk, devices)
     program.lstm_loops()  # decided now, before anything traces: the trace only reads the answer

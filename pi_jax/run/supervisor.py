@@ -1,8 +1,8 @@
 """A training process watched from outside: one that stalls is killed and its run continued.
 
 A compiled program can hang on the CPU: the process stays alive, every thread idle, the main
-thread waiting on a buffer that never fills. jaxlib 0.10's batched LAPACK calls did; pi_jax now
-avoids them, and this is the net for any hang not yet known (docs/xla-hangs.md). Nothing inside the
+thread waiting on a buffer that never fills. jaxlib 0.10's batched LAPACK calls did (fixed in the
+locked jaxlib), and this is the net for any hang not yet known (docs/xla-hangs.md). Nothing inside the
 process can notice, and a hung process never gets to run a Python signal handler. So
 `train.py` runs the training in a child process and watches RUN_DIR/metrics.csv, which grows
 after every chunk (`pi_jax.run.watchdog.Watchdog`: the rule of what a stall is). A stalled

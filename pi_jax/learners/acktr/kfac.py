@@ -185,10 +185,10 @@ def eigh(matrix: jax.Array) -> tuple[jax.Array, jax.Array]:
     """`jnp.linalg.eigh` of one symmetric [n, n] matrix that stays one matrix per LAPACK call under
     `vmap` (its batches run one after another, `lax.map`).
 
-    jaxlib 0.10's LAPACK kernels split a batched call over XLA's intra-op thread pool and block
-    until the pieces are done; when every thread of that pool blocks so (the seeds' updates
-    vmapped on two or more CPU devices), none is left to run them, and the program never
-    finishes (docs/xla-hangs.md). One matrix per call runs inline. The eigenpairs are the same.
+    Batched, such a call deadlocked jaxlib 0.10.0-0.11.0 on XLA's thread pool (docs/xla-hangs.md).
+    The locked jaxlib runs batches inline and finishes, but one matrix per call is still no
+    slower: ACKTR's learning vmapped over 5 hopper seeds takes 0.16 s per update so and 0.18 s
+    with batched calls (docs/performance.md). The eigenpairs are the same bit for bit.
     """
     values, vectors = jnp.linalg.eigh(matrix)
     return values, vectors
