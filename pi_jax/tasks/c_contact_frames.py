@@ -3,7 +3,7 @@
 With MuJoCo's default pyramidal friction cone the friction forces act along the contact
 frame's tangent axes, so two frames rotated about the normal give different forces. C MuJoCo
 (`mjc_PlaneCapsule`, then `mju_makeFrame`) takes the first tangent as the capsule's axis
-projected onto the plane, however short the projection; MJX 3.17's `plane_capsule` does too,
+projected onto the plane, however short the projection; MJX's `plane_capsule` (3.17 to 4.2) does too,
 but falls back to a fixed world axis whenever the projection is shorter than 0.5, that is,
 whenever the capsule stands more than 60 degrees from the plane: an ant's or a hopper's leg
 touching the floor. Measured on Ant-v5 in float64 with the Euler integrator, one physics step
