@@ -187,7 +187,7 @@ def eigh(matrix: jax.Array) -> tuple[jax.Array, jax.Array]:
 
     Batched, such a call deadlocked jaxlib 0.10.0-0.11.0 on XLA's thread pool (docs/xla-hangs.md).
     The locked jaxlib runs batches inline and finishes, but one matrix per call is still no
-    slower: ACKTR's learning vmapped over 5 hopper seeds takes 0.16 s per update so and 0.18 s
+    slower: ACKTR's learning vmapped over 5 hopper seeds takes 0.16 s per update with it and 0.18 s
     with batched calls (docs/performance.md). The eigenpairs are the same bit for bit.
     """
     values, vectors = jnp.linalg.eigh(matrix)
