@@ -19,7 +19,16 @@ import yaml
 
 from pi_jax.errors import UserError, first_line
 
-CONFIG_DIR = pathlib.Path(__file__).resolve().parent.parent / "configs"
+
+def config_dir(package: pathlib.Path) -> pathlib.Path:
+    """Where the presets and sweep files are: `configs/` inside the package where it was installed
+    from a wheel (which carries them there: pyproject.toml's force-include), else the checkout's
+    top-level `configs/`, the one place they are edited."""
+    installed = package / "configs"
+    return installed if installed.is_dir() else package.parent / "configs"
+
+
+CONFIG_DIR = config_dir(pathlib.Path(__file__).resolve().parent)
 DATA_DIR = pathlib.Path(__file__).resolve().parent / "data"
 """The data files the package ships: the paper's Table 1, the random-policy scores."""
 

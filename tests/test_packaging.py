@@ -29,3 +29,20 @@ def test_the_wheel_builds_quietly_and_holds_the_sources_and_data(tmp_path):
         "pi_jax/data/random_scores.csv",
     } <= expected
     assert expected <= names, sorted(expected - names)
+    configs = subprocess.run(["git", "ls-files", "configs"], cwd=ROOT, capture_output=True, text=True, check=True)
+    presets = {f"pi_jax/{path}" for path in configs.stdout.split()}
+    assert {"pi_jax/configs/paper.yaml", "pi_jax/configs/sweeps/table1.yaml"} <= presets
+    assert presets <= names, sorted(presets - names)
+
+
+def test_the_presets_are_found_inside_an_installed_package_and_beside_a_checkouts(tmp_path):
+    from pi_jax.config import CONFIG_DIR, config_dir
+
+    assert CONFIG_DIR == ROOT / "configs"  # this checkout
+    installed = tmp_path / "site-packages" / "pi_jax"
+    (installed / "configs").mkdir(parents=True)
+    (tmp_path / "site-packages" / "configs").mkdir()  # another distribution's top-level folder
+    assert config_dir(installed) == installed / "configs"
+    checkout = tmp_path / "checkout" / "pi_jax"
+    checkout.mkdir(parents=True)
+    assert config_dir(checkout) == tmp_path / "checkout" / "configs"
