@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 REPRODUCERS = Path(__file__).parent / "reproducers"
-SCRIPTS = ["lapack_eigh_on_every_device.py", "lapack_qr_under_concurrent_scheduling.py"]
+SCRIPTS = sorted(path.name for path in REPRODUCERS.glob("*.py"))
 TRIES = 3
 TIMEOUT_S = 120  # each finishes in under 5 s here; the deadlock never finished at all
 

@@ -8,20 +8,22 @@ the mean episode return of the last 100 common updates (those that ended an epis
 """
 
 import argparse
-import csv
+import math
 import pathlib
 
 import numpy as np
+
+from pi_jax.run.directory import read_metrics
 
 SKIP = {"update", "env_steps", "seed", "wall_seconds"}
 
 
 def read(path: str) -> dict[tuple[int, int], dict[str, float]]:
-    """{(update, seed): {metric: value}}."""
+    """{(update, seed): {metric: value}}, without the metrics a row left empty."""
     path = pathlib.Path(path)
-    rows = csv.DictReader((path / "metrics.csv" if path.is_dir() else path).open())
+    rows = read_metrics(path if path.is_dir() else path.parent)
     return {
-        (int(r["update"]), int(r["seed"])): {k: float(v) for k, v in r.items() if k not in SKIP and v != ""}
+        (int(r["update"]), int(r["seed"])): {k: v for k, v in r.items() if k not in SKIP and not math.isnan(v)}
         for r in rows
     }
 
