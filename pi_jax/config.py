@@ -129,9 +129,31 @@ def task_backend(task: str, backend: str) -> str:
     return backend if is_brax_task(task) else "mjx"
 
 
+def default_physics() -> str:
+    """The physics a MuJoCo task runs on where the config names none: C MuJoCo (`mujoco`) on a CPU,
+    where it steps the paper's tasks 3-9x faster than MJX (docs/performance.md), when a C++
+    compiler can build its library; MJX on an accelerator, and on a CPU without a compiler."""
+    import jax
+
+    from pi_jax import native
+
+    return "mujoco" if jax.default_backend() == "cpu" and native.compiler() is not None else "mjx"
+
+
+def task_physics(task: str, physics: str | None) -> str | None:
+    """The physics a task runs on: for Gymnasium's tasks the config's, else `default_physics()`;
+    None for brax's tasks (brax's own pipeline, `backend`). A registered task's is decided where it
+    is built (`pi_jax.tasks.envs.Env`), since only its object says whether it is a MuJoCo task."""
+    if is_brax_task(task) or (physics is None and task not in GYMNASIUM_TASKS):
+        return physics
+    return default_physics() if physics is None else physics
+
+
 def as_run(config: Config) -> Config:
     """The config as it will actually run and as its run directory records it."""
-    return config.replace(backend=task_backend(config.env, config.backend))
+    return config.replace(
+        backend=task_backend(config.env, config.backend), physics=task_physics(config.env, config.physics)
+    )
 
 
 LEGACY_TASK_NAMES = {task.removeprefix("brax-"): task for task in BRAX_TASKS}
@@ -139,6 +161,9 @@ LEGACY_TASK_NAMES = {task.removeprefix("brax-"): task for task in BRAX_TASKS}
 
 
 BACKENDS = ("mjx", "generalized", "positional")
+PHYSICS = ("mujoco", "mjx")
+"""What steps a MuJoCo task (Gymnasium's, or a registered `MujocoTask`): C MuJoCo's batch API
+inside the compiled program (`pi_jax.tasks.c_physics`), or MJX."""
 ROLLOUT_BATCHING = ("map", "vmap")
 
 
@@ -172,7 +197,15 @@ class Config:
     `python -m pi_jax.merge` joins such runs into one run directory."""
     backend: str = "mjx"
     """brax's physics backend for brax's tasks, one of `BACKENDS` (brax-swimmer runs on `generalized`
-    only); Gymnasium's tasks always run on `mjx`."""
+    only); Gymnasium's tasks run on `physics`."""
+    physics: str | None = None
+    """What steps a MuJoCo task, one of `PHYSICS`: `mujoco` (C MuJoCo, exactly Gymnasium's physics)
+    or `mjx`; unset (null): `default_physics()`, C MuJoCo on a CPU, MJX on an accelerator. A run
+    records the one it used. Not for brax's tasks, which run on `backend`."""
+    physics_threads: int | None = None
+    """Threads of C MuJoCo's batch (each of the program's devices steps its own environments with
+    this many); unset (null): the CPU's cores shared among the devices. The physics is bit for bit
+    the same at any count, so a run may resume with another."""
     episode_length: int | None = None
     """Steps before a time-limit truncation; unset (null): the task's own (Gymnasium's: 1000 steps,
     50 for Reacher-v5; brax's: 1000)."""
@@ -387,12 +420,19 @@ def load(path: str | pathlib.Path, base: Config | None = None) -> Config:
 
 
 def load_saved(path: str | pathlib.Path) -> Config:
-    """Loads the config a run directory saved; a bare task name there (`hopper`) is from before
-    pi_jax had Gymnasium's tasks, and means brax's (`brax-hopper`)."""
-    values = read_mapping(path)
+    """Loads the config a run directory saved (`from_saved`)."""
+    return from_saved(read_mapping(path))
+
+
+def from_saved(values: Mapping[str, Any]) -> Config:
+    """The config a run recorded (its config.yaml, a checkpoint's): a bare task name there
+    (`hopper`) is from before pi_jax had Gymnasium's tasks, and means brax's (`brax-hopper`); a
+    Gymnasium task without `physics` is from before C MuJoCo ran them, and ran on MJX."""
     env = values.get("env")
     if isinstance(env, str) and env in LEGACY_TASK_NAMES:
         values = {**values, "env": LEGACY_TASK_NAMES[env]}
+    if canonical_task(str(values.get("env", Config.env))) in GYMNASIUM_TASKS and "physics" not in values:
+        values = {**values, "physics": "mjx"}
     return from_dict(values)
 
 
@@ -477,6 +517,19 @@ def validated(config: Config) -> Config:
     _check_task(c.env)
     _check(c.policy in POLICIES, f"unknown policy {c.policy!r}; valid policies: {', '.join(POLICIES)}")
     _check(c.backend in BACKENDS, f"unknown backend {c.backend!r}; valid backends: {', '.join(BACKENDS)}")
+    _check(
+        c.physics is None or c.physics in PHYSICS,
+        f"unknown physics {c.physics!r}; valid: {', '.join(PHYSICS)} (or null: the machine's default)",
+    )
+    _check(
+        c.physics is None or not is_brax_task(c.env),
+        f"physics {c.physics!r} is for MuJoCo tasks; {c.env} runs on brax's own pipeline (backend: {c.backend})",
+    )
+    _check(
+        c.physics_threads is None or (isinstance(c.physics_threads, int) and c.physics_threads >= 1),
+        f"physics_threads must be a positive integer (or null: the cores shared among the devices), "
+        f"got {c.physics_threads!r}",
+    )
     _check(c.algorithm in ALGORITHMS, f"unknown algorithm {c.algorithm!r}; valid algorithms: {', '.join(ALGORITHMS)}")
     _check(
         c.rollout_batching in ROLLOUT_BATCHING,
@@ -554,7 +607,7 @@ def validated(config: Config) -> Config:
     return c
 
 
-RESUMABLE_CHANGES = ("total_steps",)
+RESUMABLE_CHANGES = ("total_steps", "physics_threads")
 """Keys that may differ from a run's saved config when it is resumed."""
 
 

@@ -162,7 +162,7 @@ def check_resumable(run_dir: pathlib.Path, config: config_lib.Config, from_updat
                 f"continue from it with --resume {run_dir} --from-update {older}"
             )
             raise ConfigError(f"{error}; {hint}") from None
-        meta_config = config_lib.from_dict(meta["config"])
+        meta_config = config_lib.from_saved(meta["config"])
     finally:
         manager.close()
     key = first_conflict(meta_config, config, config_lib.FIELDS)

@@ -9,7 +9,7 @@ import pytest
 PACKAGE = pathlib.Path(__file__).resolve().parent.parent / "pi_jax"
 
 LAYERS = (
-    ("errors",),  # the shared modules: the one-line error every command ends with,
+    ("errors", "native"),  # the shared modules: the one-line error every command ends with, C++ builds,
     ("config", "console"),  # the one config type, and what a run shows in the terminal
     ("tasks", "models"),  # side by side: neither imports the other
     ("learners",),
@@ -18,8 +18,8 @@ LAYERS = (
     ("analysis", "jobs"),  # side by side
 )
 """From the bottom up. A module of a layer may import the layers below it and its own folder;
-the commands (the modules at the package's top other than config and errors) may import any
-layer, and no layer imports them."""
+the commands (the modules at the package's top other than config, errors and native) may import
+any layer, and no layer imports them."""
 
 RANK = {part: rank for rank, parts in enumerate(LAYERS) for part in parts}
 COMMANDS_RANK = len(LAYERS)
@@ -72,7 +72,7 @@ def violations(path: pathlib.Path, package: pathlib.Path = PACKAGE) -> list[str]
 
 def test_every_folder_of_the_package_is_a_layer():
     folders = {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").is_file()}
-    assert folders == set(RANK) - {"config", "errors"}
+    assert folders == set(RANK) - {"config", "errors", "native"}
     for folder in folders:  # each says what it holds and what it may import
         docstring = ast.get_docstring(ast.parse((PACKAGE / folder / "__init__.py").read_text()))
         assert "May import:" in " ".join(docstring.split()), folder

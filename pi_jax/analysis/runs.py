@@ -169,10 +169,13 @@ NOT_A_VARIANT = frozenset(
         "updates_per_chunk",
         "checkpoint_every",
         "keep_checkpoints",
+        "physics",
+        "physics_threads",
     }
 )
 """Config keys that never name a variant: what the label already says, the run's length (a note
-of its own) and how often it is saved, which do not change what it learns."""
+of its own), how often it is saved, which do not change what it learns, and what steps the task
+(MJX or C MuJoCo: the same task; each run's config.yaml and summary.json say which)."""
 
 
 def _value_text(value: Any) -> str:

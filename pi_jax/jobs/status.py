@@ -80,11 +80,15 @@ def _final(summary: dict) -> float:
 
 
 def check_config(cell: Cell) -> None:
-    """ConfigError if the cell's directory holds a run of another config."""
+    """ConfigError if the cell's directory holds a run of another config. Where neither the sweep
+    nor its base preset names the physics, a run keeps the one it started on (as `--resume` does)."""
     if not (cell.run_dir / "config.yaml").is_file():
         return
     saved = load_run_config(cell.run_dir)
-    key = config_lib.first_conflict(saved, cell.config, config_lib.FIELDS)  # the rule of --resume
+    keys = config_lib.FIELDS
+    if "physics" not in cell.values and config_lib.load(cell.base).physics is None:
+        keys = [key for key in keys if key != "physics"]
+    key = config_lib.first_conflict(saved, cell.config, keys)  # the rule of --resume
     if key:
         raise ConfigError(
             f"cell {cell.name}: {str(cell.run_dir)!r} holds a run with {key}={getattr(saved, key)!r}, "

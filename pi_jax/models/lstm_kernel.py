@@ -7,10 +7,8 @@ them is `pi_jax.models.lstm_path`'s choice (timed per CPU, or
 `PI_JAX_LSTM_KERNEL`); this module only builds and calls them.
 
 The library is compiled with the machine's C++ compiler the first time a
-process needs it, and cached under `$PI_JAX_CACHE_DIR` (default
-`~/.cache/pi_jax`), keyed by the source, the compiler flags, jaxlib's version
-and the CPU (`build_key`), so a copy is never used on a machine it was not built
-for. Without a C++ compiler `available()` is False, with a warning. The kernel
+process needs it, and cached by `pi_jax.native` (keyed by `build_key`).
+Without a C++ compiler `available()` is False, with a warning. The kernel
 and the XLA loops (`pi_jax.models.lstm_loops`) agree to about 1e-7, not bit for bit.
 """
 
@@ -18,17 +16,15 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
-import os
-import shutil
 import subprocess
-import tempfile
 import threading
 import warnings
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+
+from pi_jax import native
 
 SOURCE = Path(__file__).parent / "csrc" / "lstm_cpu.cc"
 CXX_FLAGS = (
@@ -47,47 +43,19 @@ RESIDUALS = 7
 """c_prev, h_prev, i, f, g, o, tanh_c: what the backward loop reads, each [T, B, H]."""
 
 
-def _cpu_signature() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            lines = [line for line in f if line.startswith(("model name", "flags"))]
-        return "".join(sorted(set(lines)))
-    except OSError:
-        return os.uname().machine
-
-
-def cache_dir() -> Path:
-    """Where built libraries (and `lstm_path`'s timings) are kept."""
-    if "PI_JAX_CACHE_DIR" in os.environ:
-        return Path(os.environ["PI_JAX_CACHE_DIR"])
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "pi_jax"
+cache_dir = native.cache_dir
 
 
 @functools.cache
 def build_key() -> str:
     """16 hex digits naming this build: the source, the flags, jaxlib's version and the CPU."""
-    import jaxlib
-
-    parts = [SOURCE.read_text(), *CXX_FLAGS, jaxlib.__version__, _cpu_signature()]
-    return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:16]
+    return native.build_key(SOURCE, CXX_FLAGS)
 
 
 def _build(compiler: str) -> Path:
     """Compiles the kernel library once per `build_key`; returns its path."""
     library = cache_dir() / f"lstm_cpu_{build_key()}.so"
-    if library.exists():
-        return library
-    library.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
-        built = Path(tmp) / library.name
-        subprocess.run(
-            [compiler, *CXX_FLAGS, f"-I{jax.ffi.include_dir()}", str(SOURCE), "-o", str(built)],
-            check=True,
-            capture_output=True,
-            text=True,
-        )
-        os.replace(built, library)  # atomic: a concurrent build never sees half a file
-    return library
+    return native.build(compiler, SOURCE, library, (*CXX_FLAGS, f"-I{jax.ffi.include_dir()}"))
 
 
 _BUILD_LOCK = threading.Lock()
@@ -115,7 +83,7 @@ def _register(library: ctypes.CDLL) -> None:
 
 @functools.cache
 def _build_and_register() -> bool:
-    compiler = os.environ.get("CXX") or shutil.which("g++") or shutil.which("c++")
+    compiler = native.compiler()
     if compiler is None:
         warnings.warn("pi_jax: no C++ compiler found, so the LSTM runs as XLA loops (slower on the CPU)", stacklevel=2)
         return False

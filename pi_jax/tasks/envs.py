@@ -33,7 +33,7 @@ from pi_jax.console import quiet  # noqa: F401  (before brax: drops known, harml
 # isort: split
 from flax import struct
 
-from pi_jax.config import BACKENDS, canonical_task, task_backend
+from pi_jax.config import BACKENDS, PHYSICS, ConfigError, canonical_task, default_physics, task_backend
 from pi_jax.tasks.mujoco_task import MujocoTask
 from pi_jax.tasks.registry import make_task
 
@@ -128,7 +128,8 @@ class Env:
     """One task with episode time limit and automatic reset; pure methods.
 
     `episode_length` None is the task's own time limit (a `MujocoTask`'s `time_limit`; 1000 for
-    brax's tasks).
+    brax's tasks). A MuJoCo task runs on `physics` (`PHYSICS`; None: `default_physics()`), with
+    `physics_threads` threads of C MuJoCo's batch; brax's tasks on brax's `backend`.
     """
 
     def __init__(
@@ -137,12 +138,18 @@ class Env:
         backend: str = "mjx",
         episode_length: int | None = None,
         max_ls_iterations: int | None = None,
+        physics: str | None = None,
+        physics_threads: int | None = None,
     ):
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend {backend!r}; valid backends: {', '.join(BACKENDS)}")
+        if physics is not None and physics not in PHYSICS:
+            raise ConfigError(f"unknown physics {physics!r}; valid: {', '.join(PHYSICS)}")
         self.task = canonical_task(task)
         self.backend = task_backend(self.task, backend)
         self._env = make_task(self.task, self.backend)
+        self.physics = self._physics_of(physics)
+        """`mujoco` or `mjx` for a MuJoCo task; for any other, brax's pipeline (`brax/mjx`, ...)."""
         self.episode_length = getattr(self._env, "time_limit", 1000) if episode_length is None else episode_length
         if (
             max_ls_iterations is not None
@@ -150,14 +157,36 @@ class Env:
             and self._env.sys.opt.ls_iterations > max_ls_iterations
         ):
             self._env.sys = self.physics_model(max_ls_iterations)
-        # One trace of brax's reset, shared by `reset`, `resample_reset` and `observation_size`
+        self._stepper = self._env
+        if self.physics == "mujoco":
+            from pi_jax.tasks.c_physics import CPhysics
+
+            self._stepper = CPhysics(self._env, physics_threads)
+        # One trace of the reset, shared by `reset`, `resample_reset` and `observation_size`
         # (tracing an MJX reset takes seconds; jit's cache makes the later uses free).
-        self._brax_reset = jax.jit(lambda key: self._env.reset(key))
+        self._brax_reset = jax.jit(lambda key: self._stepper.reset(key))
+
+    def _physics_of(self, physics: str | None) -> str:
+        if not isinstance(self._env, MujocoTask):
+            if physics is not None:
+                raise ConfigError(
+                    f"physics {physics!r} is for MuJoCo tasks (pi_jax.tasks.MujocoTask); {self.task} runs on "
+                    f"brax's {self.backend} pipeline"
+                )
+            return f"brax/{self.backend}"
+        return default_physics() if physics is None else physics
 
     @classmethod
     def from_config(cls, config) -> Env:
-        """The environment a `Config` trains on (task, backend, time limit, solver setting)."""
-        return cls(config.env, config.backend, config.episode_length, config.max_ls_iterations)
+        """The environment a `Config` trains on (task, backend, physics, time limit, solver setting)."""
+        return cls(
+            config.env,
+            config.backend,
+            config.episode_length,
+            config.max_ls_iterations,
+            config.physics,
+            config.physics_threads,
+        )
 
     @property
     def brax_env(self):
@@ -212,7 +241,7 @@ class Env:
 
     def step(self, state: EnvState, action: jax.Array) -> tuple[EnvState, StepInfo]:
         """Steps one environment with `action` in [-1, 1]^action_size, resetting it if done."""
-        core = self._env.step(state.core, action)
+        core = self._stepper.step(state.core, action)
         steps = state.steps + 1
         terminated = jnp.asarray(core.done) > 0.5
         truncated = jnp.logical_and(steps >= self.episode_length, jnp.logical_not(terminated))

@@ -5,9 +5,10 @@ arguments: the same XML file, read from the installed `gymnasium` package (never
 same frame skip, observation, reward terms and weights, healthy ranges, reset noise and time
 limit. `tests/test_gymnasium_tasks.py` checks each against `gymnasium.make(...)` step by step.
 
-One model is changed, because MJX cannot run it as written: humanoid.xml asks for MuJoCo's PGS
-solver, which MJX lacks, so it runs MuJoCo's default, Newton. Both solve the same convex
-problem for the constraint forces (MuJoCo's computation chapter), so at convergence they agree;
+On C MuJoCo (`physics: mujoco`) they run Gymnasium's models as they are. MJX cannot run one as
+written: humanoid.xml asks for MuJoCo's PGS solver, which MJX lacks, so there it runs MuJoCo's
+default, Newton (`mujoco_task.mjx_runnable`). Both solve the same convex problem for the
+constraint forces (MuJoCo's computation chapter), so at convergence they agree;
 `python -m pi_jax.physics_check --env Humanoid-v5` measures how closely.
 """
 
@@ -35,11 +36,8 @@ def gymnasium_asset(name: str) -> pathlib.Path:
 
 @functools.cache
 def gymnasium_model(name: str) -> mujoco.MjModel:
-    """Gymnasium's model `name`, changed only where MJX cannot run it (module docstring)."""
-    model = mujoco.MjModel.from_xml_path(str(gymnasium_asset(name)))
-    if model.opt.solver == mujoco.mjtSolver.mjSOL_PGS:
-        model.opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
-    return model
+    """Gymnasium's model `name`, as `gymnasium.make` loads it (not to be changed: it is shared)."""
+    return mujoco.MjModel.from_xml_path(str(gymnasium_asset(name)))
 
 
 def _in_open_range(x: jax.Array, bounds: tuple[float, float]) -> jax.Array:
@@ -151,6 +149,7 @@ class Reacher(MujocoTask):
     """Reacher-v5: 10 observations, 2 actions, 50-step episodes; never terminates."""
 
     time_limit = 50
+    derived_fields = ("xpos",)
     reward_dist_weight = 1.0
     reward_control_weight = 1.0
 
@@ -200,6 +199,7 @@ class Ant(MujocoTask):
 
     terminates = True
     reads_contact_forces = True
+    derived_fields = ("xpos", "cfrc_ext")
     forward_reward_weight = 1.0
     ctrl_cost_weight = 0.5
     contact_cost_weight = 5e-4
@@ -235,10 +235,11 @@ class Ant(MujocoTask):
 
 class Humanoid(MujocoTask):
     """Humanoid-v5: 348 observations (qpos[2:], qvel, cinert, cvel, actuator forces, contact
-    forces), 17 actions in [-0.4, 0.4]; humanoid.xml's solver is Newton here (module docstring)."""
+    forces), 17 actions in [-0.4, 0.4]; on MJX humanoid.xml's PGS solver runs as Newton (module docstring)."""
 
     terminates = True
     reads_contact_forces = True
+    derived_fields = ("xipos", "cinert", "cvel", "qfrc_actuator", "cfrc_ext", "ctrl")
     forward_reward_weight = 1.25
     ctrl_cost_weight = 0.1
     contact_cost_weight = 5e-7

@@ -15,12 +15,19 @@ physics check treat it like any brax task). A subclass says what is specific to 
 
 and, where the defaults do not fit, `observation`, `is_healthy`, `initial_state` and
 `time_limit`. The reward is the sum of the terms, which `metrics` also reports one by one.
+A task that reads more of the physics than `qpos` and `qvel` (body positions, contact forces)
+names those fields in `derived_fields`.
 
-Capsule-plane contacts are framed as C MuJoCo frames them (`pi_jax.tasks.c_contact_frames`).
+The same definition runs on C MuJoCo (`pi_jax.tasks.c_physics.CPhysics`), whose `CData` has
+the same fields as MJX's `Data`; `first_state` and `next_state` are the part of reset and step
+that both share. On MJX, a model asking for MuJoCo's PGS solver runs Newton (MJX has no PGS;
+both solve the same convex problem), and capsule-plane contacts are framed as C MuJoCo frames
+them (`pi_jax.tasks.c_contact_frames`).
 """
 
 from __future__ import annotations
 
+import copy
 import warnings
 
 import jax
@@ -31,6 +38,15 @@ from brax.io import mjcf
 from mujoco import mjx
 
 from pi_jax.tasks.c_contact_frames import c_contact_frames
+
+
+def mjx_runnable(model: mujoco.MjModel) -> mujoco.MjModel:
+    """`model` as MJX can run it: a copy with the Newton solver where it asks for PGS."""
+    if model.opt.solver != mujoco.mjtSolver.mjSOL_PGS:
+        return model
+    changed = copy.copy(model)
+    changed.opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
+    return changed
 
 
 class MujocoTask(PipelineEnv):
@@ -48,15 +64,20 @@ class MujocoTask(PipelineEnv):
     """Whether observation or reward read `cfrc_ext`: then each step ends with MJX's
     `rne_postconstraint`, as Gymnasium's ends with `mj_rnePostConstraint` (MJX leaves `cfrc_ext`
     at zero otherwise)."""
+    derived_fields: tuple[str, ...] = ()
+    """The MjData fields besides qpos and qvel that observation, reward terms and health check
+    read (`xpos`, `cfrc_ext`, ...): C MuJoCo gives out these (MJX computes all)."""
     reset_noise_scale: float = 0.0
     normal_velocity_noise: bool = False
     """Whether the reset adds `reset_noise_scale` times standard normal noise to qvel (HalfCheetah,
     Ant) instead of uniform noise in +-`reset_noise_scale`."""
 
     def __init__(self, mj_model: mujoco.MjModel, frame_skip: int):
+        self.mj_model = mj_model
+        """The task's model as given: what C MuJoCo runs (MJX runs `mjx_runnable(mj_model)`)."""
         with warnings.catch_warnings():  # brax's notice that it is no longer maintained
             warnings.simplefilter("ignore", UserWarning)
-            sys = mjcf.load_model(mj_model)
+            sys = mjcf.load_model(mjx_runnable(mj_model))
         super().__init__(sys, backend="mjx", n_frames=frame_skip)
         self.init_qpos = jnp.asarray(mj_model.qpos0, jnp.float32)
         self.init_qvel = jnp.zeros(mj_model.nv, jnp.float32)
@@ -99,17 +120,25 @@ class MujocoTask(PipelineEnv):
         qpos, qvel = self.initial_state(rng)
         # MJX's kinematics normalises free joints' quaternions in qpos; Gymnasium's reset leaves
         # qpos as drawn (noise included), and its first observation shows it
-        data = self.pipeline_init(qpos, qvel).replace(qpos=qpos, q=qpos)
-        zero = jnp.zeros(())
-        terms = jax.eval_shape(self.reward_terms, data, data, jnp.zeros(self.action_size))
-        metrics = {name: zero for name in terms}
-        return State(data, self.observation(data), zero, zero, metrics)
+        return self.first_state(self.pipeline_init(qpos, qvel).replace(qpos=qpos, q=qpos))
 
     def step(self, state: State, action: jax.Array) -> State:
         before = state.pipeline_state
         after = self.pipeline_step(before, action)
         if self.reads_contact_forces:
             after = mjx.rne_postconstraint(self.sys, after)
+        return self.next_state(state, before, after, action)
+
+    # ------------------------------------------------------------ shared by MJX and C MuJoCo
+    def first_state(self, data) -> State:
+        """The brax `State` of a new episode whose physics (MJX `Data` or `CData`) is `data`."""
+        zero = jnp.zeros(())
+        terms = jax.eval_shape(self.reward_terms, data, data, jnp.zeros(self.action_size))
+        metrics = {name: zero for name in terms}
+        return State(data, self.observation(data), zero, zero, metrics)
+
+    def next_state(self, state: State, before, after, action: jax.Array) -> State:
+        """`state` after one env step whose physics went from `before` to `after`."""
         terms = self.reward_terms(before, after, action)
         reward = sum(terms.values())
         done = jnp.logical_and(self.terminates, jnp.logical_not(self.is_healthy(after)))
