@@ -57,6 +57,7 @@ def build(compiler: str, source: Path, library: Path, flags: Sequence[str], link
     library.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
         built = Path(tmp) / library.name
-        subprocess.run([compiler, *flags, str(source), *link, "-o", str(built)], check=True, capture_output=True, text=True)
+        command = [compiler, *flags, str(source), *link, "-o", str(built)]
+        subprocess.run(command, check=True, capture_output=True, text=True)
         os.replace(built, library)  # atomic: a concurrent build never sees half a file
     return library

@@ -50,11 +50,11 @@ def pytest_collection_modifyitems(items):
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest as collected
 
 
-def trained_env(task_id: str):
-    """The task as the paper preset trains on it (its solver setting included)."""
+def trained_env(task_id: str, physics: str = "mjx"):
+    """The task as the paper preset trains on it (its solver setting included), on `physics`."""
     from pi_jax.tasks.envs import Env
 
-    return Env.from_config(config_lib.load("paper").replace(env=task_id))
+    return Env.from_config(config_lib.load("paper").replace(env=task_id, physics=physics))
 
 
 def run_sweep(*args, env=None, timeout=900) -> subprocess.CompletedProcess:

@@ -226,7 +226,7 @@ def open_run(
         curves = LearningCurves(config.seeds)
     writer = RunWriter(run_dir, config, tensorboard=tensorboard, resume_after_update=done_updates if resume else None)
     log(
-        f"pi_jax: {config.env} ({config.backend}) / {config.policy} / {config.algorithm.upper()}, "
+        f"pi_jax: {config.env} ({program.trainer.env.physics}) / {config.policy} / {config.algorithm.upper()}, "
         f"{config.seeds} seed(s), {config.num_updates} updates of {config.num_envs} envs x "
         f"{config.rollout_length} steps per seed, on {len(program.devices)} "
         f"{program.devices[0].platform.upper()} device(s) -> {run_dir}"
@@ -348,6 +348,7 @@ def summarise(run: Run, start: float, compile_seconds: float, lstm_loops: lstm_p
         "policy": config.policy,
         "algorithm": config.algorithm,
         "backend": config.backend,
+        "physics": run.program.trainer.env.physics,
         **(lstm_loops.record() if lstm_loops else {}),
         "seeds": config.seed_numbers,
         "updates": run.done_updates,

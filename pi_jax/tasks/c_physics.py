@@ -160,8 +160,9 @@ _LOCK = threading.Lock()
 def _loaded() -> ctypes.CDLL:
     compiler = native.compiler()
     if compiler is None:
-        raise ConfigError("physics 'mujoco' needs a C++ compiler to build its library (none found: set CXX); "
-                          "use physics: mjx")
+        raise ConfigError(
+            "physics 'mujoco' needs a C++ compiler to build its library (none found: set CXX); use physics: mjx"
+        )
     library_file = _library_file()
     include = [f"-I{jax.ffi.include_dir()}", f"-I{mujoco_dir() / 'include'}"]
     link = [f"-L{library_file.parent}", f"-l:{library_file.name}", f"-Wl,-rpath,{library_file.parent}"]
