@@ -1,8 +1,9 @@
 """Throughput benchmark: `python -m pi_jax.bench [--env hopper ...] [--policy pi] [--seeds 5] [--updates N]`.
 
 Measures, in one run on one machine, for each task given (`--env Hopper-v5 brax-hopper`: a
-Gymnasium task beside brax's) and each base config given (`--config paper acktr_cont`: PPO beside
-ACKTR), every task under every config:
+Gymnasium task beside brax's), each base config given (`--config paper acktr_cont`: PPO beside
+ACKTR) and each physics given (`--physics mujoco mjx`: C MuJoCo beside MJX; brax's tasks run on
+their own pipeline whatever it says), every task under every config on every physics:
   1. physics-only throughput of the trainer's own environment layer (`pi_jax.tasks.envs.Env`, with
      the config's solver setting), random actions in [-1, 1], inside one compiled `lax.scan`:
      all seeds x envs in one vmapped batch, and the same total envs split into groups that run
@@ -11,7 +12,10 @@ ACKTR), every task under every config:
   2. the trainer's throughput (env steps per second, all seeds, compile excluded), and the
      seconds of one update's acting and learning phases timed apart;
   3. the trainer's compile time;
-  4. peak resident memory.
+  4. peak resident memory;
+  5. on C MuJoCo, the batch API's own rate from plain Python (`mujoco.batch.Batch.step`, no
+     program around it) for each layout's batch sizes and threads, and the in-program physics as
+     a share of it.
 Every timing is the fastest of three calls of a compiled function after two untimed ones (MJX
 >= 3.3.3 may compile a function a second time when fed its own output), because single calls
 vary from run to run on a shared machine. It prints each figure and writes them as JSON (one
@@ -28,6 +32,8 @@ import argparse
 import json
 import sys
 import time
+
+import numpy as np
 
 
 def best_time(fn, state, *args, repeats: int = 3) -> tuple[float, object]:
@@ -154,6 +160,13 @@ def main(argv: list[str] | None = None) -> int:
         metavar="KEY=VALUE",
         help="override any config key, as in train.py (repeatable)",
     )
+    parser.add_argument(
+        "--physics",
+        nargs="+",
+        default=[None],
+        choices=["mujoco", "mjx"],
+        help="what steps the MuJoCo tasks; several are benched one after another (default: the machine's)",
+    )
     parser.add_argument("--physics-steps", type=int, default=64, help="steps per timed physics call")
     parser.add_argument(
         "--groups",
@@ -228,16 +241,46 @@ def bench_configs(args) -> list[tuple[str, object]]:
     for name in args.config:
         base = config_lib.load(name)
         for env in args.env:
-            values = {"env": env, "policy": args.policy, "seeds": args.seeds}
-            if args.envs_per_seed:
-                values["num_envs"] = args.envs_per_seed
-            configs.append((name, config_lib.from_dict({**values, **overrides}, base=base)))
+            for physics in dict.fromkeys(None if config_lib.is_brax_task(env) else p for p in args.physics):
+                values = {"env": env, "policy": args.policy, "seeds": args.seeds, "physics": physics}
+                if args.envs_per_seed:
+                    values["num_envs"] = args.envs_per_seed
+                configs.append((name, config_lib.from_dict({**values, **overrides}, base=base)))
     return configs
+
+
+def batch_api_throughput(env, groups: int, group_size: int, steps: int, num_devices: int) -> float:
+    """Env steps per second of C MuJoCo's batch API from plain Python on a layout: each device's
+    groups one `Batch` call after another, with the threads the program's calls get, the devices'
+    batches side by side on as many Python threads (the calls release the GIL). An env step is
+    `ctrl` written and `frame_skip` substeps; no observation is computed."""
+    import concurrent.futures
+
+    import mujoco.batch
+
+    task, threads = env.brax_env, env._stepper.threads
+    rng = np.random.default_rng(0)
+    batches = [mujoco.batch.Batch(task.mj_model, group_size, nthread=threads) for _ in range(num_devices)]
+    per_device = -(-groups // num_devices)
+
+    def run(batch):
+        for _ in range(steps):
+            for _ in range(per_device):
+                batch.ctrl = rng.uniform(-1.0, 1.0, (group_size, task.mj_model.nu))  # clamped to ctrlrange
+                batch.step(nstep=task._n_frames)
+
+    with concurrent.futures.ThreadPoolExecutor(num_devices) as pool:
+        list(pool.map(run, batches))  # untimed: first calls
+        start = time.perf_counter()
+        list(pool.map(run, batches))
+        seconds = time.perf_counter() - start
+    return per_device * num_devices * group_size * steps / seconds
 
 
 def bench(config, args) -> dict:
     """Every figure of the module docstring for one config; prints them as it goes."""
-    print(f"{config.env} / {config.policy} / {config.algorithm}, {config.seeds} seeds:", flush=True)
+    physics = config.physics or "the machine's default physics"
+    print(f"{config.env} / {config.policy} / {config.algorithm}, {config.seeds} seeds, {physics}:", flush=True)
     from pi_jax.run.devices import seed_devices
     from pi_jax.run.resources import peak_memory_mb
     from pi_jax.tasks.envs import Env
@@ -257,10 +300,17 @@ def bench(config, args) -> dict:
     trainer_layout = layout_name(*trainer_spec) if trainer_spec else None
     if trainer_spec:
         candidates.setdefault(trainer_layout, trainer_spec)
-    layouts = {}
+    layouts, batch_api = {}, {}
     for name, (groups, group, num_devices) in candidates.items():
         layouts[name] = physics_throughput(env, groups, group, args.physics_steps, num_devices)
         print(f"physics only, {total} envs as {name}: {layouts[name]:,.0f} env steps/s", flush=True)
+        if env.physics == "mujoco":
+            batch_api[name] = batch_api_throughput(env, groups, group, args.physics_steps, num_devices)
+            print(
+                f"  the batch API from plain Python on that layout: {batch_api[name]:,.0f} env steps/s "
+                f"(in the program: {layouts[name] / batch_api[name]:.0%})",
+                flush=True,
+            )
     trainer = trainer_throughput(config, args.updates)
     best_layout = max(layouts, key=layouts.get)
     result = {
@@ -269,8 +319,11 @@ def bench(config, args) -> dict:
         "seeds": config.seeds,
         "envs_per_seed": config.num_envs,
         "backend": env.backend,
+        "physics": env.physics,
+        "physics_threads": getattr(env._stepper, "threads", None),
         "ls_iterations": int(env.brax_env.sys.opt.ls_iterations),
         "physics_env_steps_per_second": layouts,
+        **({"batch_api_env_steps_per_second": batch_api} if batch_api else {}),
         "rollout_batching": config.rollout_batching,
         "devices": devices,
         "trainer_layout": trainer_layout,

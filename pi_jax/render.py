@@ -90,6 +90,22 @@ def _opengl_error() -> str | None:
     return None
 
 
+def body_poses(model, qpos: np.ndarray) -> dict[str, np.ndarray]:
+    """The bodies' world positions [..., nbody - 1, 3] and quaternions [..., nbody - 1, 4] at each
+    qpos [..., nq] (C MuJoCo's kinematics; the world body left out, as brax's poses leave it)."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    flat = qpos.reshape(-1, model.nq)
+    pos, rot = np.empty((len(flat), model.nbody - 1, 3)), np.empty((len(flat), model.nbody - 1, 4))
+    for i, q in enumerate(flat):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        pos[i], rot[i] = data.xpos[1:], data.xquat[1:]
+    shape = qpos.shape[:-1]
+    return {"body_pos": pos.reshape(*shape, -1, 3), "body_rot": rot.reshape(*shape, -1, 4)}
+
+
 def play(run_dir, seed: int, step: int | None, branches, episodes: int, deterministic: bool):
     """(config, env, checkpoint update, [Episodes per branch]): one compiled rollout, reused per branch."""
     import jax
@@ -109,6 +125,8 @@ def play(run_dir, seed: int, step: int | None, branches, episodes: int, determin
 
     def physics(core):
         state = core.pipeline_state
+        if env.physics == "mujoco":  # C MuJoCo's state: the body poses follow from qpos on the host
+            return {"qpos": state.qpos}
         return {"qpos": state.q, "body_pos": state.x.pos, "body_rot": state.x.rot}
 
     rollout = jax.jit(
@@ -127,6 +145,8 @@ def play(run_dir, seed: int, step: int | None, branches, episodes: int, determin
     for branch in branches:
         _, trace = jax.device_get(rollout(one, branch_weights(config.policy, branch), key))
         lengths = trace["running"].sum(0)
+        if "body_pos" not in trace["record"]:
+            trace["record"].update(body_poses(env.brax_env.mj_model, trace["record"]["qpos"]))
         per_episode = lambda x, lengths=lengths: [x[:n, i] for i, n in enumerate(lengths)]  # noqa: E731
         played.append(
             Episodes(

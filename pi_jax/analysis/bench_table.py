@@ -33,10 +33,13 @@ def bench_table(results: Sequence[dict]) -> str:
     """A markdown table of `results`: env steps/s of physics alone in each layout any result
     measured (random actions; "5x32 on 2 devices": 5 groups of 32 envs, one after another on each
     of 2 devices) and of the trainer, then one update's acting / learning seconds and the
-    trainer's compile seconds; a `config` column where the results have several."""
+    trainer's compile seconds; a `config` and a `physics` column where the results have several
+    (results from before C MuJoCo name no physics: MJX)."""
     layouts = list(dict.fromkeys(name for r in results for name in r["physics_env_steps_per_second"]))
     several = len({r.get("config") for r in results}) > 1
-    header = ["task", *(["config"] if several else []), *(f"physics {name}" for name in layouts)]
+    physics_column = len({r.get("physics") for r in results}) > 1
+    header = ["task", *(["config"] if several else []), *(["physics"] if physics_column else [])]
+    header += [f"physics {name}" for name in layouts]
     header += ["trainer", "acting / learning per update", "compile"]
     rows = []
     for r in results:
@@ -46,6 +49,7 @@ def bench_table(results: Sequence[dict]) -> str:
             [
                 r["env"],
                 *([r.get("config", "")] if several else []),
+                *([r.get("physics") or "mjx"] if physics_column else []),
                 *(f"{physics[name]:,.0f}" if name in physics else "" for name in layouts),
                 f"{trainer['env_steps_per_second']:,.0f}",
                 f"{trainer['acting_seconds_per_update']:.2f} s / {trainer['learning_seconds_per_update']:.2f} s",
