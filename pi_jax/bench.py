@@ -253,19 +253,25 @@ def batch_api_throughput(env, groups: int, group_size: int, steps: int, num_devi
     """Env steps per second of C MuJoCo's batch API from plain Python on a layout: each device's
     groups one `Batch` call after another, with the threads the program's calls get, the devices'
     batches side by side on as many Python threads (the calls release the GIL). An env step is
-    `ctrl` written and `frame_skip` substeps; no observation is computed."""
+    `ctrl` written and `frame_skip` substeps, from the program's own reset states (the batch has
+    no health check to reset a fallen body, so each timed call restarts from them: a body left
+    lying steps slower, with more contacts); no observation is computed."""
     import concurrent.futures
 
+    import jax
     import mujoco.batch
 
     task, threads = env.brax_env, env._stepper.threads
+    keys = jax.random.split(jax.random.PRNGKey(0), group_size)
+    starts = np.asarray(jax.jit(jax.vmap(env.reset))(keys).core.pipeline_state.rows).view(np.float64)
     rng = np.random.default_rng(0)
     batches = [mujoco.batch.Batch(task.mj_model, group_size, nthread=threads) for _ in range(num_devices)]
     per_device = -(-groups // num_devices)
 
     def run(batch):
-        for _ in range(steps):
-            for _ in range(per_device):
+        for _ in range(per_device):
+            batch.state[:] = starts
+            for _ in range(steps):
                 batch.ctrl = rng.uniform(-1.0, 1.0, (group_size, task.mj_model.nu))  # clamped to ctrlrange
                 batch.step(nstep=task._n_frames)
 

@@ -30,6 +30,9 @@ def test_the_table_of_saved_results_shows_each_task_and_layout_as_measured(tmp_p
     lines = bench_table([{**results[0], "config": "paper"}, one_device]).splitlines()
     assert lines[0].startswith("| task | config | physics 1x160 |")  # several configs: a column names each
     assert lines[3].startswith("| Hopper-v5 | acktr | – | 1,000 | – |")  # a layout it did not measure
+    lines = bench_table([results[0], {**results[0], "physics": "mujoco"}]).splitlines()
+    assert lines[0].startswith("| task | physics | physics 1x160 |")  # results from before C MuJoCo: MJX
+    assert lines[2].startswith("| Hopper-v5 | mjx |") and lines[3].startswith("| Hopper-v5 | mujoco |")
     (tmp_path / "other.json").write_text('{"env": "hopper"}')
     with pytest.raises(UserError, match="other.json does not hold python -m pi_jax.bench results"):
         read_results([tmp_path / "other.json"])
@@ -37,7 +40,12 @@ def test_the_table_of_saved_results_shows_each_task_and_layout_as_measured(tmp_p
 
 def test_every_task_is_benched_under_every_base_config_with_the_command_lines_overrides():
     args = argparse.Namespace(
-        config=["paper", "acktr_cont"], env=["Hopper-v5", "brax-hopper"], policy="mlp", seeds=3, envs_per_seed=None
+        config=["paper", "acktr_cont"],
+        env=["Hopper-v5", "brax-hopper"],
+        policy="mlp",
+        seeds=3,
+        envs_per_seed=None,
+        physics=[None],
     )
     configs = bench_configs(argparse.Namespace(**vars(args), set=["num_envs=64"]))
     assert [(name, c.env, c.algorithm) for name, c in configs] == [
@@ -48,6 +56,13 @@ def test_every_task_is_benched_under_every_base_config_with_the_command_lines_ov
     ]
     assert {(c.policy, c.seeds, c.num_envs) for _, c in configs} == {("mlp", 3, 64)}
     assert configs[2][1].kfac_desired_kl == 0.002  # the base's own values
+    args.physics, args.config = ["mujoco", "mjx"], ["paper"]  # both physics for a MuJoCo task, brax's own for brax's
+    configs = bench_configs(argparse.Namespace(**vars(args), set=[]))
+    assert [(c.env, c.physics) for _, c in configs] == [
+        ("Hopper-v5", "mujoco"),
+        ("Hopper-v5", "mjx"),
+        ("brax-hopper", None),
+    ]
     args.config = ["paper", "no_such_preset"]
     with pytest.raises(ConfigError, match="no_such_preset"):
         bench_configs(argparse.Namespace(**vars(args), set=[]))

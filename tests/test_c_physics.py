@@ -6,6 +6,11 @@ count. The C programs compile in seconds: the physics is one FFI call."""
 
 from __future__ import annotations
 
+import base64
+import json
+import re
+import zlib
+
 import gymnasium
 import jax
 import jax.numpy as jnp
@@ -189,22 +194,47 @@ def test_a_policy_scores_on_c_mujoco_what_it_scores_in_gymnasium(c_envs):
         assert ours == pytest.approx(theirs, rel=1e-5)
 
 
-def test_resume_and_thread_count_leave_the_training_bitwise_the_same(tmp_path):
-    """Hopper-v5 on C MuJoCo, tiny sizes: 4 updates in one go on 1 thread, and 2 + 2 resumed on
-    2 threads, give the same training state bit for bit (the state rows are in it)."""
+@pytest.fixture(scope="module")
+def c_runs(tmp_path_factory):
+    """Hopper-v5 on C MuJoCo, tiny sizes: 4 updates in one go on 1 thread, and 2, then 2 resumed,
+    on 2 threads. (state, summary, run directory) of each."""
     from pi_jax.run.experiment import train
 
+    root = tmp_path_factory.mktemp("c_runs")
     config = config_lib.load("tiny").replace(env="Hopper-v5", physics="mujoco", total_steps=256)
-    one_go, summary = train(config.replace(physics_threads=1), tmp_path / "one", progress=False, log=lambda *_: None)
+    quiet = {"progress": False, "log": lambda *_: None}
+    one_go = train(config.replace(physics_threads=1), root / "one", **quiet)
+    train(config.replace(physics_threads=2), root / "two", stop_after_updates=2, **quiet)
+    resumed = train(config.replace(physics_threads=2), root / "two", resume=True, **quiet)
+    return (*one_go, root / "one"), (*resumed, root / "two")
+
+
+@pytest.mark.slow  # trains three short runs
+def test_resume_and_thread_count_leave_the_training_bitwise_the_same(c_runs):
+    (one_go, summary, _), (resumed, _, _) = c_runs
     assert summary["physics"] == "mujoco"
-    train(
-        config.replace(physics_threads=2), tmp_path / "two", progress=False, stop_after_updates=2, log=lambda *_: None
-    )
-    resumed, _ = train(
-        config.replace(physics_threads=2), tmp_path / "two", resume=True, progress=False, log=lambda *_: None
-    )
     for a, b in zip(jax.tree.leaves(one_go), jax.tree.leaves(resumed)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+@pytest.mark.slow
+def test_a_c_run_evaluates_and_renders_on_its_own_physics(c_runs, tmp_path):
+    """evaluate and render read the physics from the run; the viewer's body poses follow from
+    C MuJoCo's kinematics of the recorded qpos (the hopper starts upright, torso at 1.25 m)."""
+    from pi_jax.evaluation.episodes import evaluate
+    from pi_jax.render import render
+
+    run_dir = c_runs[0][2]
+    report = evaluate(run_dir, 2, "all", None, True, None)
+    assert report["physics"] == "mujoco" and set(report["branches"]) >= {"all", "lstm"}
+    out = tmp_path / "hopper.html"
+    result = render(run_dir, out, episodes=1)
+    assert result["frames"] == result["episode_lengths"]["pi"][0] > 0
+    encoded = re.search(r'var system = "([A-Za-z0-9+/=]{100,})"', out.read_text())
+    system = json.loads(zlib.decompress(base64.b64decode(encoded.group(1))))
+    assert '"torso"' in json.dumps(system) and len(system["states"]["x"]) == result["frames"]
+    first = system["states"]["x"][0]
+    assert np.asarray(first["pos"])[0, 2] == pytest.approx(1.25, abs=0.01)  # the torso, upright
 
 
 @pytest.mark.parametrize(

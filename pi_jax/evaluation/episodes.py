@@ -93,6 +93,7 @@ def evaluate(
         results[name] = over_seeds(per_seed, means.dtype)
     return {
         "env": config.env,
+        "physics": config.physics or f"brax/{config.backend}",
         "policy": config.policy,
         "checkpoint_update": step,
         "env_steps_per_seed": step * config.steps_per_update,

@@ -5,5 +5,5 @@
 its recurrent loops two ways, `lstm_loops` (XLA scans) and `lstm_kernel` with `csrc/lstm_cpu.cc`
 (one C++ call each on the CPU), `lstm_path` (which of the two a CPU runs: timed once per machine),
 and `taps` (how a network shows a curvature-based learner its dense products). May import: pi_jax.config,
-pi_jax.errors.
+pi_jax.errors, pi_jax.native.
 """

@@ -126,7 +126,7 @@ def compare(task: str, ls_iterations: list[int], steps: int = 200, seed: int = 0
 
     from pi_jax.tasks.envs import Env
 
-    env = Env(task, "mjx")
+    env = Env(task, "mjx", physics="mjx")  # the check is of MJX
     brax_env = env.brax_env
     n_frames = brax_env._n_frames
     mj_model = c_model_like(brax_env.sys)
