@@ -35,39 +35,47 @@ def timed(fn, *args):
     return best
 
 
-def main():
-    env = Env("Hopper-v5", physics="mujoco", physics_threads=1)
+def measure(env: Env, n: int) -> None:
+    """Prints the three ways' cost for a batch of n environments."""
     stepper, task = env._stepper, env.brax_env
     nq, nv, nu = task.mj_model.nq, task.mj_model.nv, task.mj_model.nu
-    for n in (1, 32, 160):
-        state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), n))
-        rows = state.core.pipeline_state.rows
-        actions = jnp.zeros((STEPS, n, nu))
-        batch = mujoco.batch.Batch(task.mj_model, n, nthread=1)
+    state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), n))
+    rows = state.core.pipeline_state.rows
+    actions = jnp.zeros((STEPS, n, nu))
+    batch = mujoco.batch.Batch(task.mj_model, n, nthread=1)
 
-        def python_step(rows, action):
-            batch.state[:] = np.asarray(rows).view(np.float64)
-            batch.ctrl = action
-            batch.step(nstep=task._n_frames)
-            return batch.state.view(np.uint32).copy(), batch.qpos.astype(np.float32), batch.qvel.astype(np.float32)
+    def python_step(rows, action):
+        batch.state[:] = np.asarray(rows).view(np.float64)
+        batch.ctrl = action
+        batch.step(nstep=task._n_frames)
+        return batch.state.view(np.uint32).copy(), batch.qpos.astype(np.float32), batch.qvel.astype(np.float32)
 
-        shapes = (
-            jax.ShapeDtypeStruct(rows.shape, jnp.uint32),
-            jax.ShapeDtypeStruct((n, nq), jnp.float32),
-            jax.ShapeDtypeStruct((n, nv), jnp.float32),
+    shapes = (
+        jax.ShapeDtypeStruct(rows.shape, jnp.uint32),
+        jax.ShapeDtypeStruct((n, nq), jnp.float32),
+        jax.ShapeDtypeStruct((n, nv), jnp.float32),
+    )
+    zeros = lambda rows, action: tuple(np.zeros(s.shape, s.dtype) for s in shapes)  # noqa: E731
+
+    def scan(step):
+        return jax.jit(lambda rows, actions: jax.lax.scan(lambda r, a: (step(r, a), None), rows, actions)[0])
+
+    ffi = scan(lambda r, a: stepper._call("pi_jax_mujoco_step", r, a).rows)
+    callback = scan(lambda r, a: jax.pure_callback(python_step, shapes, r, a)[0])
+    empty = scan(lambda r, a: jax.pure_callback(zeros, shapes, r, a)[0])
+    for name, fn in (("ffi", ffi), ("pure_callback", callback), ("callback alone", empty)):
+        seconds = timed(fn, rows, actions)
+        print(
+            f"{n:4d} envs, {name:15s}: {1e6 * seconds / STEPS:8.1f} us per env step of the batch, "
+            f"{n * STEPS / seconds:10,.0f} env steps/s",
+            flush=True,
         )
-        zeros = lambda rows, action: tuple(np.zeros(s.shape, s.dtype) for s in shapes)  # noqa: E731
 
-        def scan(step):
-            return jax.jit(lambda rows, actions: jax.lax.scan(lambda r, a: (step(r, a), None), rows, actions)[0])
 
-        ffi = scan(lambda r, a: stepper._call("pi_jax_mujoco_step", r, a).rows)
-        callback = scan(lambda r, a: jax.pure_callback(python_step, shapes, r, a)[0])
-        empty = scan(lambda r, a: jax.pure_callback(zeros, shapes, r, a)[0])
-        for name, fn in (("ffi", ffi), ("pure_callback", callback), ("callback alone", empty)):
-            seconds = timed(fn, rows, actions)
-            print(f"{n:4d} envs, {name:15s}: {1e6 * seconds / STEPS:8.1f} us per env step of the batch, "
-                  f"{n * STEPS / seconds:10,.0f} env steps/s", flush=True)
+def main():
+    env = Env("Hopper-v5", physics="mujoco", physics_threads=1)
+    for n in (1, 32, 160):
+        measure(env, n)
 
 
 if __name__ == "__main__":

@@ -88,7 +88,8 @@ def compare(task: str, states: int = 100) -> dict[str, tuple[float, float]]:
 
 
 def main():
-    print("| task | " + " | ".join(f"{pair}: qvel / qpos" for pair in ("MJX - C", "textbook - C", "MJX - textbook")) + " |")
+    pairs = ("MJX - C", "textbook - C", "MJX - textbook")
+    print("| task | " + " | ".join(f"{pair}: qvel / qpos" for pair in pairs) + " |")
     print("| --- | --- | --- | --- |")
     for task in TASKS:
         worst = compare(task)
