@@ -266,3 +266,25 @@ def test_a_registered_task_that_is_not_a_mujoco_task_cannot_run_on_c_mujoco():
     with pytest.raises(ConfigError, match="physics 'mujoco' is for MuJoCo tasks"):
         Env("PendulumOfBrax-v0", physics="mujoco")
     assert Env("PendulumOfBrax-v0").physics == "brax/mjx"
+
+
+def test_a_model_the_batch_api_refuses_is_one_line_before_any_compile():
+    from pi_jax.tasks.c_physics import CPhysics
+    from pi_jax.tasks.mujoco_task import MujocoTask
+
+    class Sleepy(MujocoTask):  # sleeping bodies keep bookkeeping outside the state rows
+        def __init__(self):
+            xml = (
+                '<mujoco><option><flag sleep="enable"/></option>'
+                '<worldbody><body><freejoint/><geom size="0.1"/></body></worldbody></mujoco>'
+            )
+            super().__init__(mujoco.MjModel.from_xml_string(xml), frame_skip=1)
+
+        def reward_terms(self, before, after, action):
+            return {"reward": jnp.zeros(())}
+
+    with pytest.raises(ConfigError) as caught:
+        CPhysics(Sleepy())
+    assert str(caught.value).startswith("physics 'mujoco': the MuJoCo batch API refused the model: sleep")
+    with pytest.raises(ConfigError, match="physics_threads must be a positive integer, got 0"):
+        CPhysics(Sleepy(), threads=0)

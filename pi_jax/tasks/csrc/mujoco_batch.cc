@@ -256,6 +256,16 @@ extern "C" int PiJaxMujocoRegister(uint64_t key, const void* model_buffer, int64
   task->rne_post_constraint = rne_post_constraint != 0;
   task->nthread = nthread;
   task->nstate = mj_stateSize(task->model, mjSTATE_INTEGRATION);
+  mjBatchConfig config;
+  mjb_defaultConfig(&config);
+  config.nthread = 1;
+  char refused[1000] = "";
+  mjBatch* probe = mjb_makeBatch(task->model, 1, &config, refused, sizeof(refused));
+  if (!probe) {
+    mj_deleteModel(task->model);
+    return fail(std::string("the MuJoCo batch API refused the model: ") + refused);
+  }
+  mjb_deleteBatch(probe);
   mjData* data = mj_makeData(task->model);
   std::string names(fields);
   for (size_t start = 0; start < names.size();) {
