@@ -242,7 +242,8 @@ def open_run(
 def compile_run(run: Run, start: float, log):
     """Compiles the chunk (and a new run's init, then runs it); (chunk, seconds, the LSTM's path
     `lstm_path.Choice` or None without an LSTM)."""
-    log("compiling the training program (MJX on a CPU takes a minute)...")
+    slow = run.program.trainer.env.physics == "mjx" and run.program.devices[0].platform == "cpu"
+    log("compiling the training program" + (" (MJX on a CPU takes a minute)..." if slow else "..."))
     chunk, run.state = run.program.compile(run.state)
     compile_seconds = time.perf_counter() - start  # all of it: build, trace, compile, init
     lstm_loops = run.program.lstm_loops()
