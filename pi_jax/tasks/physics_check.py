@@ -124,9 +124,10 @@ def compare(task: str, ls_iterations: list[int], steps: int = 200, seed: int = 0
     import jax
     import jax.numpy as jnp
 
+    from pi_jax.config import is_brax_task
     from pi_jax.tasks.envs import Env
 
-    env = Env(task, "mjx", physics="mjx")  # the check is of MJX
+    env = Env(task, "mjx", physics=None if is_brax_task(task) else "mjx")  # the check is of MJX
     brax_env = env.brax_env
     n_frames = brax_env._n_frames
     mj_model = c_model_like(brax_env.sys)
