@@ -28,10 +28,16 @@ if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
     # MuJoCo picks its OpenGL backend once, when it is first imported (brax imports it): EGL
     # renders offscreen without a display (pi_jax.render); its default, GLFW, needs one.
     _os.environ["MUJOCO_GL"] = "egl"
+
+
 # One CPU device per core, so that the seeds train on all cores (pi_jax.run.devices).
 # XLA_FLAGS=--xla_force_host_platform_device_count=1 keeps everything on one core.
-_CORES = len(_os.sched_getaffinity(0)) if hasattr(_os, "sched_getaffinity") else (_os.cpu_count() or 1)
-_add_xla_flag("xla_force_host_platform_device_count", str(_CORES))
+def usable_cores() -> int:
+    """The CPU cores this process may run on."""
+    return len(_os.sched_getaffinity(0)) if hasattr(_os, "sched_getaffinity") else (_os.cpu_count() or 1)
+
+
+_add_xla_flag("xla_force_host_platform_device_count", str(usable_cores()))
 
 __version__ = "0.1.0"
 

@@ -261,7 +261,7 @@ def batch_api_throughput(env, groups: int, group_size: int, steps: int, num_devi
     import jax
     import mujoco.batch
 
-    task, threads = env.brax_env, env._stepper.threads
+    task, threads = env.brax_env, env.physics_threads
     keys = jax.random.split(jax.random.PRNGKey(0), group_size)
     starts = np.asarray(jax.jit(jax.vmap(env.reset))(keys).core.pipeline_state.rows).view(np.float64)
     rng = np.random.default_rng(0)
@@ -326,7 +326,7 @@ def bench(config, args) -> dict:
         "envs_per_seed": config.num_envs,
         "backend": env.backend,
         "physics": env.physics,
-        "physics_threads": getattr(env._stepper, "threads", None),
+        "physics_threads": env.physics_threads,
         "ls_iterations": int(env.brax_env.sys.opt.ls_iterations),
         "physics_env_steps_per_second": layouts,
         **({"batch_api_env_steps_per_second": batch_api} if batch_api else {}),

@@ -23,7 +23,6 @@ from __future__ import annotations
 import ctypes
 import functools
 import hashlib
-import os
 import subprocess
 import threading
 from pathlib import Path
@@ -35,6 +34,7 @@ import numpy as np
 from brax.envs.base import State
 from flax import struct
 
+import pi_jax
 from pi_jax import native
 from pi_jax.config import ConfigError
 from pi_jax.tasks.mujoco_task import MujocoTask
@@ -85,8 +85,7 @@ def rows_as_uint32(state: np.ndarray) -> np.ndarray:
 def default_threads() -> int:
     """The batch's threads per call: the process's cores shared among its devices (XLA runs the
     devices' calls at the same time), at least one."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    return max(1, cores // jax.local_device_count())
+    return max(1, pi_jax.usable_cores() // jax.local_device_count())
 
 
 class CPhysics:
@@ -142,10 +141,10 @@ def mujoco_dir() -> Path:
 
 
 def _library_file() -> Path:
-    (found,) = sorted(mujoco_dir().glob("libmujoco.so*"))[:1] or [None]
-    if found is None:
+    found = sorted(mujoco_dir().glob("libmujoco.so*"))
+    if not found:
         raise ConfigError(f"physics 'mujoco': the mujoco package has no libmujoco.so in {mujoco_dir()}")
-    return found
+    return found[0]
 
 
 @functools.cache

@@ -158,10 +158,13 @@ class Env:
         ):
             self._env.sys = self.physics_model(max_ls_iterations)
         self._stepper = self._env
+        self.physics_threads = None
+        """Threads of C MuJoCo's batch per call (None on any other physics)."""
         if self.physics == "mujoco":
             from pi_jax.tasks.c_physics import CPhysics
 
             self._stepper = CPhysics(self._env, physics_threads)
+            self.physics_threads = self._stepper.threads
         # One trace of the reset, shared by `reset`, `resample_reset` and `observation_size`
         # (tracing an MJX reset takes seconds; jit's cache makes the later uses free).
         self._brax_reset = jax.jit(lambda key: self._stepper.reset(key))

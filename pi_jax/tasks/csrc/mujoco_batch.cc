@@ -97,6 +97,17 @@ const Task* FindTask(uint64_t key) {
   return found == tasks.end() ? nullptr : found->second.get();
 }
 
+// A batch of nsim simulations of m on nthread threads, or null with the batch API's reason.
+mjBatch* MakeBatch(const mjModel* m, int64_t nsim, int nthread, std::string* error) {
+  mjBatchConfig config;
+  mjb_defaultConfig(&config);
+  config.nthread = nthread;
+  char message[1000] = "";
+  mjBatch* batch = mjb_makeBatch(m, static_cast<int>(nsim), &config, message, sizeof(message));
+  if (!batch) *error = std::string("the MuJoCo batch API refused the model: ") + message;
+  return batch;
+}
+
 // A free batch of nsim simulations of the task, locked for the caller (made if none is free).
 Slot* AcquireSlot(uint64_t key, const Task& task, int64_t nsim, std::string* error) {
   std::lock_guard<std::mutex> lock(registry_mutex);
@@ -104,15 +115,8 @@ Slot* AcquireSlot(uint64_t key, const Task& task, int64_t nsim, std::string* err
   for (auto& slot : pool) {
     if (slot->in_use.try_lock()) return slot.get();
   }
-  mjBatchConfig config;
-  mjb_defaultConfig(&config);
-  config.nthread = task.nthread;
-  char message[1000] = "";
-  mjBatch* batch = mjb_makeBatch(task.model, static_cast<int>(nsim), &config, message, sizeof(message));
-  if (!batch) {
-    *error = std::string("the MuJoCo batch API refused the model: ") + message;
-    return nullptr;
-  }
+  mjBatch* batch = MakeBatch(task.model, nsim, task.nthread, error);
+  if (!batch) return nullptr;
   pool.push_back(std::make_unique<Slot>());
   Slot* slot = pool.back().get();
   slot->batch = batch;
@@ -161,9 +165,7 @@ void ResetOne(const mjModel* m, mjData* d, int sim, void* arg) {
 // Runs `one` on every simulation of a call: rows in (step) or none (reset), rows and fields out.
 ffi::Error Run(uint64_t key, int64_t nsim, const uint32_t* rows_in, CallArgs* args, uint32_t* rows_out,
                ffi::RemainingRets fields, mjfBatchFunc one) {
-  const Task* task = FindTask(key);
-  if (!task) return ffi::Error::InvalidArgument("mujoco batch: this process has not registered the task");
-  args->task = task;
+  const Task* task = args->task;
   if (fields.size() != task->fields.size()) {
     return ffi::Error::InvalidArgument("mujoco batch: the call's outputs do not match the task's fields");
   }
@@ -201,10 +203,12 @@ ffi::Error Run(uint64_t key, int64_t nsim, const uint32_t* rows_in, CallArgs* ar
   return ffi::Error::Success();
 }
 
-int64_t Simulations(ffi::Span<const int64_t> dims, int64_t last, int64_t expected, bool* ok) {
+// The simulations of an input [..., expected]: the product of its leading dimensions; *ok is
+// whether its last dimension is `expected`.
+int64_t Simulations(ffi::Span<const int64_t> dims, int64_t expected, bool* ok) {
   int64_t nsim = 1;
   for (size_t i = 0; i + 1 < dims.size(); ++i) nsim *= dims[i];
-  *ok = dims.size() > 0 && last == expected;
+  *ok = dims.size() > 0 && dims.back() == expected;
   return nsim;
 }
 
@@ -212,12 +216,12 @@ ffi::Error Step(uint64_t key, U32 rows, F32 action, U32Out rows_out, ffi::Remain
   const Task* task = FindTask(key);
   if (!task) return ffi::Error::InvalidArgument("mujoco step: this process has not registered the task");
   bool rows_ok, action_ok;
-  int64_t nsim = Simulations(rows.dimensions(), rows.dimensions().back(), 2 * task->nstate, &rows_ok);
-  int64_t nsim_action = Simulations(action.dimensions(), action.dimensions().back(), task->model->nu, &action_ok);
+  int64_t nsim = Simulations(rows.dimensions(), 2 * task->nstate, &rows_ok);
+  int64_t nsim_action = Simulations(action.dimensions(), task->model->nu, &action_ok);
   if (!rows_ok || !action_ok || nsim != nsim_action) {
     return ffi::Error::InvalidArgument("mujoco step: expected rows [..., 2 * nstate] u32 and action [..., nu] f32");
   }
-  CallArgs args{nullptr, action.typed_data(), nullptr, nullptr, {}};
+  CallArgs args{task, action.typed_data(), nullptr, nullptr, {}};
   return Run(key, nsim, rows.typed_data(), &args, rows_out->typed_data(), fields, StepOne);
 }
 
@@ -225,12 +229,12 @@ ffi::Error Reset(uint64_t key, F32 qpos, F32 qvel, U32Out rows_out, ffi::Remaini
   const Task* task = FindTask(key);
   if (!task) return ffi::Error::InvalidArgument("mujoco reset: this process has not registered the task");
   bool qpos_ok, qvel_ok;
-  int64_t nsim = Simulations(qpos.dimensions(), qpos.dimensions().back(), task->model->nq, &qpos_ok);
-  int64_t nsim_qvel = Simulations(qvel.dimensions(), qvel.dimensions().back(), task->model->nv, &qvel_ok);
+  int64_t nsim = Simulations(qpos.dimensions(), task->model->nq, &qpos_ok);
+  int64_t nsim_qvel = Simulations(qvel.dimensions(), task->model->nv, &qvel_ok);
   if (!qpos_ok || !qvel_ok || nsim != nsim_qvel) {
     return ffi::Error::InvalidArgument("mujoco reset: expected qpos [..., nq] and qvel [..., nv] f32");
   }
-  CallArgs args{nullptr, nullptr, qpos.typed_data(), qvel.typed_data(), {}};
+  CallArgs args{task, nullptr, qpos.typed_data(), qvel.typed_data(), {}};
   return Run(key, nsim, nullptr, &args, rows_out->typed_data(), fields, ResetOne);
 }
 
@@ -256,14 +260,11 @@ extern "C" int PiJaxMujocoRegister(uint64_t key, const void* model_buffer, int64
   task->rne_post_constraint = rne_post_constraint != 0;
   task->nthread = nthread;
   task->nstate = mj_stateSize(task->model, mjSTATE_INTEGRATION);
-  mjBatchConfig config;
-  mjb_defaultConfig(&config);
-  config.nthread = 1;
-  char refused[1000] = "";
-  mjBatch* probe = mjb_makeBatch(task->model, 1, &config, refused, sizeof(refused));
+  std::string refused;
+  mjBatch* probe = MakeBatch(task->model, 1, 1, &refused);  // refused here, before anything compiles
   if (!probe) {
     mj_deleteModel(task->model);
-    return fail(std::string("the MuJoCo batch API refused the model: ") + refused);
+    return fail(refused);
   }
   mjb_deleteBatch(probe);
   mjData* data = mj_makeData(task->model);
