@@ -35,6 +35,8 @@ import time
 
 import numpy as np
 
+import pi_jax
+
 
 def best_time(fn, state, *args, repeats: int = 3) -> tuple[float, object]:
     """Seconds of the fastest of `repeats` calls of fn(state, *args) -> state, after two
@@ -141,6 +143,7 @@ def layout_name(groups: int, group_size: int, devices: int) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    pi_jax.setup()  # before jax starts: XLA's CPU flags, MuJoCo's GL backend, the stderr filter
     parser = argparse.ArgumentParser(prog="python -m pi_jax.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--env", nargs="+", default=["hopper"], help="one task or several, benched one after another")
     parser.add_argument("--policy", default="pi")

@@ -15,6 +15,7 @@ import json
 import sys
 from typing import Any
 
+import pi_jax
 from pi_jax.config import BRANCH_CHOICES
 from pi_jax.errors import UserError, exit_with_error
 
@@ -40,6 +41,7 @@ def format_report(report: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    pi_jax.setup()  # before jax starts: XLA's CPU flags, MuJoCo's GL backend, the stderr filter
     parser = argparse.ArgumentParser(prog="python -m pi_jax.evaluate", description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", help="a run directory, or one checkpoint step folder in it")
     parser.add_argument("--episodes", type=int, default=10, help="episodes per seed (default 10)")

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+import pi_jax
 from pi_jax.errors import UserError, exit_with_error
 
 
@@ -31,6 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    pi_jax.setup()  # before jax starts: XLA's CPU flags, MuJoCo's GL backend, the stderr filter
     parser = build_parser()
     args = parser.parse_args(argv)
     from pi_jax.run.merge import merge_runs

@@ -13,8 +13,11 @@ import argparse
 import json
 import sys
 
+import pi_jax
+
 
 def main(argv: list[str] | None = None) -> int:
+    pi_jax.setup()  # before jax starts: XLA's CPU flags, MuJoCo's GL backend, the stderr filter
     parser = argparse.ArgumentParser(prog="python -m pi_jax.physics_check", description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="hopper")
     parser.add_argument("--ls-iterations", default="50,8", help="comma-separated settings; the first is the reference")

@@ -17,6 +17,7 @@ import argparse
 import pathlib
 import sys
 
+import pi_jax
 from pi_jax.analysis.random_scores import RANDOM_SCORES, with_new_scores, write_random_scores
 from pi_jax.config import GYMNASIUM_TASKS, TASKS, canonical_task
 from pi_jax.errors import UserError, exit_with_error
@@ -52,6 +53,7 @@ def untrained_returns(task: str, episodes: int, seeds: int, policy: str = "mlp")
 
 
 def main(argv: list[str] | None = None) -> int:
+    pi_jax.setup()  # before jax starts: XLA's CPU flags, MuJoCo's GL backend, the stderr filter
     parser = argparse.ArgumentParser(prog="python -m pi_jax.random_scores", description=__doc__.splitlines()[0])
     parser.add_argument(
         "--env", nargs="+", default=list(GYMNASIUM_TASKS), help="tasks (default: the paper's seven, Gymnasium's v5)"

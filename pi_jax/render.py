@@ -12,8 +12,8 @@ after another, with the task, the step and the return so far on a strip below ea
 `--branches` (a `pi` run) draws the whole policy and each branch alone side by side, from the
 same episode start and with the same action noise: the paper's branch ablation, watched.
 
-Rendering is headless: with no display, `import pi_jax` asks MuJoCo for an EGL context
-(MUJOCO_GL=egl, unless the caller chose one, and if pi_jax is imported before mujoco); Mesa's
+Rendering is headless: with no display, `pi_jax.setup()` asks MuJoCo for an EGL context
+(MUJOCO_GL=egl, unless the caller chose one, and if it runs before mujoco is imported); Mesa's
 software EGL works without a GPU. Without an OpenGL context, .mp4 and .gif stop with one line
 saying what to install (exit 2).
 """
@@ -31,6 +31,7 @@ import warnings
 
 import numpy as np
 
+import pi_jax
 from pi_jax.errors import UserError, exit_with_error
 
 FORMATS = (".mp4", ".gif", ".html")
@@ -293,6 +294,7 @@ def render(
 
 
 def main(argv: list[str] | None = None) -> int:
+    pi_jax.setup()  # before jax starts: XLA's CPU flags, MuJoCo's GL backend, the stderr filter
     from pi_jax.config import BRANCH_CHOICES
 
     parser = argparse.ArgumentParser(prog="python -m pi_jax.render", description=__doc__.splitlines()[0])

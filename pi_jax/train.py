@@ -16,6 +16,7 @@ import sys
 
 import yaml
 
+import pi_jax
 from pi_jax import config as config_lib
 from pi_jax.config import ConfigError, first_conflict, step_count
 from pi_jax.errors import UserError, exit_with_error
@@ -248,6 +249,7 @@ def train_watched(
 
 
 def main(argv: list[str] | None = None) -> int:
+    pi_jax.setup()  # before jax starts: XLA's CPU flags, MuJoCo's GL backend, the stderr filter
     parser = build_parser()
     args = parser.parse_args(argv)
     # Reuse compiled programs across runs of the same config (jax's persistent cache);

@@ -15,6 +15,10 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 # tests that timing; tests/test_lstm_kernel.py and test_networks.py check the two paths agree).
 os.environ.setdefault("PI_JAX_LSTM_KERNEL", "kernel")
 
+import pi_jax  # noqa: E402
+
+pi_jax.setup()  # this process as the commands set theirs up: one CPU device per core, EGL, the stderr filter
+
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

@@ -1,4 +1,4 @@
-"""Seeds split over devices: `import pi_jax` gives one CPU device per core; padding is invisible."""
+"""Seeds split over devices: `pi_jax.setup()` gives one CPU device per core; padding is invisible."""
 
 import jax
 import jax.numpy as jnp

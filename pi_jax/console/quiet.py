@@ -1,8 +1,8 @@
 """Known, harmless messages of pi_jax's dependencies, dropped at their source.
 
-Importing this module (before brax) does two things:
-- imports mujoco.mjx without the two lines its probe for the Warp GPU backend prints;
-- routes stderr through `pi_jax.console.stderr_filter`, which drops one harmless XLA log message.
+Importing this module (before brax) imports mujoco.mjx without the two lines its probe for
+the Warp GPU backend prints. (The other known message, one XLA log line, is dropped by
+`pi_jax.console.stderr_filter`, which the commands install through `pi_jax.setup()`.)
 
 At import, mujoco-mjx tries `import warp` and prints
 
@@ -21,8 +21,6 @@ import contextlib
 import io
 import re
 import sys
-
-from pi_jax.console import stderr_filter
 
 _WARP_ABSENT = re.compile(r"Failed to import (warp|mujoco_warp): No module named 'warp'\n?")
 
@@ -44,4 +42,3 @@ def _import_mjx() -> None:
 
 
 _import_mjx()
-stderr_filter.install()

@@ -1,9 +1,9 @@
 """Seeds over devices: every core of a CPU (or every GPU) trains its share of the seeds.
 
 XLA runs this kind of work (small, sequential loops) on one core per device,
-so a 2-core machine would leave a core idle. `import pi_jax` asks XLA for one
-CPU device per core (`--xla_force_host_platform_device_count`, unless XLA_FLAGS
-already sets it), and `split_seeds` splits the seeds over the devices, so all
+so a 2-core machine would leave a core idle. `pi_jax.setup()` (which every command
+calls first) asks XLA for one CPU device per core (`--xla_force_host_platform_device_count`,
+unless XLA_FLAGS already sets it), and `split_seeds` splits the seeds over the devices, so all
 cores are busy in ONE compiled, SPMD-partitioned program. Seeds never
 interact, so each computes what it would alone (`tests/test_trainer.py`
 compares); when the seeds do not divide evenly, the last seed is duplicated to
