@@ -47,7 +47,7 @@ lint: setup
 # docs/balanced_ablations: the LSTM branch trained alone under the balanced preset beside its PI and MLP, docs/table1,
 # docs/acktr, docs/acktr_gym (both ACKTR presets beside PPO on Hopper-v5 and HalfCheetah-v5), docs/ablations, docs/diagnosis: issue 28's short runs, compared over their updates 75-100,
 # the Gymnasium tasks' bench: docs/gymnasium-tasks.md, and PPO's beside both ACKTRs': docs/acktr.md),
-# their tables copied into the generated blocks of README.md (Table 1 on both sets of tasks) and of
+# their tables copied into the generated blocks of README.md (Table 1 on Gymnasium's tasks) and of
 # docs/results.md (every campaign); tests/test_generated_blocks.py checks them. A Gymnasium cell
 # counts once it is evaluated (its eval.json is written last).
 ABLATIONS = $(wildcard results/ablations/*)
@@ -71,11 +71,12 @@ results: setup
 	$(BIN)/python -m pi_jax.bench --table $(BENCH_ACKTR)/hopper-pi.json --out $(BENCH_ACKTR)/bench.md --readme docs/acktr.md
 	$(if $(GYM),$(BIN)/python -m pi_jax.report $(GYM) --paper --out docs/gym --readme README.md --readme docs/results.md)
 	$(if $(BALANCED),$(BIN)/python -m pi_jax.report $(BALANCED) $(filter %-scn %-mlp,$(GYM)) --paper --out docs/balanced \
-		--readme README.md --readme docs/results.md)
-	$(if $(BALANCED),$(BIN)/python -m pi_jax.report $(GYM) $(BALANCED) --out docs/presets --readme README.md --readme docs/results.md)
+		--readme docs/results.md)
+	$(if $(BALANCED),$(BIN)/python -m pi_jax.report $(GYM) $(BALANCED) --out docs/presets --improvement pi \
+		--improvement 'pi[balanced]' --readme docs/results.md)
 	$(if $(BALANCED_LSTM),$(BIN)/python -m pi_jax.report $(BALANCED_LSTM:%-lstm=%-pi) $(BALANCED_LSTM) \
 		$(BALANCED_LSTM:results/balanced/%-lstm=results/gym/%-mlp) --out docs/balanced_ablations --readme docs/results.md)
-	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme README.md --readme docs/results.md --readme docs/stability.md
+	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme docs/results.md --readme docs/stability.md
 	$(BIN)/python -m pi_jax.report results/table1/brax-hopper-pi results/table1/brax-hopper-mlp results/acktr/* \
 		--out docs/acktr --readme docs/results.md
 	$(if $(strip $(ACKTR_GYM)),$(BIN)/python -m pi_jax.report $(PPO_OF_ACKTR_GYM) $(ACKTR_GYM) --out docs/acktr_gym --readme docs/results.md)

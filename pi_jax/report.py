@@ -34,6 +34,7 @@ import argparse
 import pathlib
 import sys
 
+import pi_jax
 from pi_jax.analysis import generated_blocks
 from pi_jax.analysis.curves import BANDS
 from pi_jax.analysis.report import write_report
@@ -44,6 +45,7 @@ from pi_jax.errors import UserError, exit_with_error
 
 
 def main(argv: list[str] | None = None) -> int:
+    pi_jax.setup()  # before jax starts: XLA's CPU flags, MuJoCo's GL backend, the stderr filter
     parser = argparse.ArgumentParser(prog="python -m pi_jax.report", description=__doc__.splitlines()[0])
     parser.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
     parser.add_argument("--out", default="report", help="output folder (default: ./report)")
@@ -73,6 +75,13 @@ def main(argv: list[str] | None = None) -> int:
         default="-".join(map(str, WINDOW)),
         help="updates.md: the updates to average (default: %(default)s)",
     )
+    parser.add_argument(
+        "--improvement",
+        metavar="POLICY",
+        action="append",
+        help="aggregate.md: the probability that POLICY (a label such as pi or 'pi[balanced]') beats each "
+        "other policy; may be repeated (default: pi)",
+    )
     args = parser.parse_args(argv)
     try:
         update_window = parse_window(args.updates)
@@ -83,10 +92,16 @@ def main(argv: list[str] | None = None) -> int:
             if not pathlib.Path(document).is_file():
                 raise UserError(f"--readme: no such file: {document}")
         result = write_report(
-            args.run_dirs, args.out, paper=args.paper, smooth=smooth, band=args.band, update_window=update_window
+            args.run_dirs,
+            args.out,
+            paper=args.paper,
+            smooth=smooth,
+            band=args.band,
+            update_window=update_window,
+            improvement=args.improvement or ["pi"],
         )
         tables = {result["markdown"]} | ({pathlib.Path(args.out) / "aggregate.md"} if result["aggregates"] else set())
-        tables |= {result[name] for name in ("evaluation", "updates", "kl", "learners") if result[name]}
+        tables |= {result[name] for name in ("evaluation", "updates", "kl", "learners", "peers") if result[name]}
         refreshed = {document: generated_blocks.refresh(document, tables) for document in args.readme}
     except UserError as error:
         exit_with_error(parser, error)
@@ -106,6 +121,8 @@ def main(argv: list[str] | None = None) -> int:
     if result["learners"]:
         print(result["learners"].read_text(), end="")
         written.append(result["learners"])
+    if result["peers"]:
+        written.append(result["peers"])
     print("written: " + ", ".join(map(str, written)))
     for document, blocks in refreshed.items():
         print(f"refreshed in {document}: " + ", ".join(blocks))

@@ -15,6 +15,7 @@ from pi_jax.analysis.random_scores import read_random_scores, with_new_scores, w
 from pi_jax.analysis.report import write_report
 from pi_jax.analysis.runs import RunCurves
 from pi_jax.analysis.tables import paper_table
+from pi_jax.errors import UserError
 
 PUBLISHED = {("a", "final_reward", "pi"): 110.0, ("a", "final_reward", "mlp"): 60.0, ("b", "final_reward", "mlp"): 5.0}
 RANDOM = {"a": 10.0, "b": -5.0}
@@ -63,9 +64,9 @@ def test_identical_and_shifted_policies_give_the_known_probabilities(tmp_path):
     )
     result, notes = write_aggregates(runs, tmp_path, ["pi", "scn", "mlp"], published, POLICY_COLOURS, scores, reps=2000)
     assert notes == [] and result["tasks"] == ["a", "b"]
-    point, low, high = result["improvement"]["scn"]
+    point, low, high = result["improvement"]["pi", "scn"]
     assert point == 0.5 and low < 0.5 < high
-    assert result["improvement"]["mlp"] == (1.0, 1.0, 1.0)
+    assert result["improvement"]["pi", "mlp"] == (1.0, 1.0, 1.0)
     table = (tmp_path / "aggregate.md").read_text()
     assert "| P(pi > scn) | 0.50 [" in table and "| P(pi > mlp) | 1.00 [1.00, 1.00] |" in table
     assert (tmp_path / "aggregate.png").stat().st_size > 10_000
@@ -113,3 +114,39 @@ def test_report_of_the_committed_hopper_runs_writes_the_aggregates(tmp_path):
     expected = np.mean([(s["final_reward"] - random) / (best - random) for s in per_seed.values()])
     assert result["aggregates"]["per_policy"]["pi"]["mean"][0] == pytest.approx(expected)
     assert "| pi | " in (tmp_path / "aggregate.md").read_text()
+    with pytest.raises(UserError, match=r"^--improvement: no runs of policy 'lstm' among pi, scn, mlp$"):
+        write_report(cells, tmp_path / "again", improvement=["lstm"])
+    assert not (tmp_path / "again").exists()  # refused before anything is written
+
+
+def test_improvement_of_several_challengers_names_each_pair_once(tmp_path):
+    finals = {"a": [20.0, 40.0, 60.0], "b": [30.0, 50.0, 70.0]}
+    runs = [run(t, p, [f + shift for f in finals[t]]) for t in finals for p, shift in (("pi", 0), ("pi[x]", 100))]
+    runs += [run(t, "mlp", [f - 200.0 for f in finals[t]]) for t in finals]
+    published = PUBLISHED | {("b", "final_reward", "pi"): 100.0}
+    scores = tmp_path / "random.csv"
+    write_random_scores(
+        scores, [{"task": t, "random": r, "std": 0.0, "seeds": 1, "episodes": 1} for t, r in RANDOM.items()]
+    )
+    result, _ = write_aggregates(
+        runs, tmp_path, ["pi", "pi[x]", "mlp"], published, POLICY_COLOURS, scores, reps=200, challengers=["pi", "pi[x]"]
+    )
+    assert list(result["improvement"]) == [("pi", "pi[x]"), ("pi", "mlp"), ("pi[x]", "mlp")]
+    assert result["improvement"]["pi", "pi[x]"] == (0.0, 0.0, 0.0) and result["improvement"]["pi[x]", "mlp"][0] == 1.0
+    assert "| P(pi[x] > mlp) | 1.00 [1.00, 1.00] |" in (tmp_path / "aggregate.md").read_text()
+
+
+def test_runs_on_different_physics_are_noted_with_the_fewer_named():
+    from pi_jax import config as config_lib
+    from pi_jax.analysis.runs import physics_notes
+
+    def on(physics, name):
+        curves = run("Hopper-v5", "pi", [1.0])
+        curves.run_dir = pathlib.Path("results/gym") / name
+        curves.config = config_lib.Config(env="Hopper-v5", physics=physics)
+        return curves
+
+    assert physics_notes([on("mjx", "a"), on("mjx", "b")]) == []
+    assert physics_notes([on("mjx", "a"), on("mujoco", "b"), on("mjx", "c")]) == [
+        "runs used different physics: mujoco (gym/b); mjx (the other 2)"
+    ]

@@ -82,23 +82,29 @@ def score_matrices(runs, policies: Sequence[str], random: Mapping[str, float], p
     return ScoreMatrices(tasks, scores, notes)
 
 
-def estimates(matrices: ScoreMatrices, reps: int = BOOTSTRAP_REPS) -> dict[str, dict]:
-    """{"per_policy": {policy: {statistic: (point, low, high)}}, "improvement": {rival: (point, low, high)}}:
-    P(PI > rival) for every other policy."""
+def estimates(
+    matrices: ScoreMatrices, reps: int = BOOTSTRAP_REPS, challengers: Sequence[str] = ("pi",)
+) -> dict[str, dict]:
+    """{"per_policy": {policy: {statistic: (point, low, high)}},
+    "improvement": {(challenger, rival): (point, low, high)}}: P(challenger > rival) for each of
+    `challengers` that has runs against every other policy (a pair shown one way is not shown again
+    the other way)."""
     per_policy = {
         p: {name: aggregate.interval(fn, s, reps=reps, confidence=CONFIDENCE) for name, fn in STATISTICS.items()}
         for p, s in matrices.scores.items()
     }
+    pairs = []
+    for challenger in (c for c in challengers if c in matrices.scores):
+        pairs += [(challenger, r) for r in matrices.scores if r != challenger and (r, challenger) not in pairs]
     improvement = {
-        rival: aggregate.interval(
+        (challenger, rival): aggregate.interval(
             aggregate.probability_of_improvement,
-            matrices.scores["pi"],
+            matrices.scores[challenger],
             matrices.scores[rival],
             reps=reps,
             confidence=CONFIDENCE,
         )
-        for rival in matrices.scores
-        if rival != "pi" and "pi" in matrices.scores
+        for challenger, rival in pairs
     }
     return {"per_policy": per_policy, "improvement": improvement}
 
@@ -109,7 +115,7 @@ def _interval_text(estimate: tuple[float, float, float]) -> str:
 
 
 def markdown(matrices: ScoreMatrices, result: dict) -> str:
-    """aggregate.md: what the scores are, then the per-policy table and P(PI > rival)."""
+    """aggregate.md: what the scores are, then the per-policy table and P(challenger > rival)."""
     seeds = next(iter(matrices.scores.values())).shape[0]
     lines = [
         "Normalised final reward: 0 = an untrained policy's return (pi_jax/data/random_scores.csv), "
@@ -124,13 +130,14 @@ def markdown(matrices: ScoreMatrices, result: dict) -> str:
         ),
     ]
     if result["improvement"]:
-        improvement = [[f"P(pi > {rival})", _interval_text(e)] for rival, e in result["improvement"].items()]
+        improvement = [[f"P({c} > {r})", _interval_text(e)] for (c, r), e in result["improvement"].items()]
         lines += ["", *table_lines(["comparison", "probability of improvement"], improvement)]
     return "\n".join(lines) + "\n"
 
 
 def plot(matrices: ScoreMatrices, result: dict, path: pathlib.Path, colours: Mapping[str, str]) -> None:
-    """One panel per statistic (a bar per policy: its CI, a tick at the point) and one of P(PI > rival)."""
+    """One panel per statistic (a bar per policy: its CI, a tick at the point) and one of
+    P(challenger > rival)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -148,9 +155,9 @@ def plot(matrices: ScoreMatrices, result: dict, path: pathlib.Path, colours: Map
             colour_of = [colours.get(p, "tab:gray") for p in policies]
             ax.set_xlabel("normalised score")
         else:
-            labels = [f"pi > {rival}" for rival in result["improvement"]]
+            labels = [f"{c} > {r}" for c, r in result["improvement"]]
             rows = list(result["improvement"].values())
-            colour_of = [colours.get(rival, "tab:gray") for rival in result["improvement"]]
+            colour_of = [colours.get(r, "tab:gray") for _, r in result["improvement"]]
             ax.axvline(0.5, color="black", linestyle="--", linewidth=0.8)
             ax.set_xlim(0, 1)
             ax.set_xlabel("probability")
@@ -179,13 +186,14 @@ def write_aggregates(
     colours: Mapping[str, str],
     random_scores: str | pathlib.Path = RANDOM_SCORES,
     reps: int = BOOTSTRAP_REPS,
+    challengers: Sequence[str] = ("pi",),
 ) -> tuple[dict | None, list[str]]:
     """Writes aggregate.md and aggregate.png when at least one task has every policy;
-    returns (the estimates or None, notes)."""
+    returns (the estimates or None, notes). `challengers`: as in `estimates`."""
     matrices = score_matrices(runs, policies, read_random_scores(random_scores), published)
     if len(policies) < 1 or not matrices.tasks or not matrices.scores[policies[0]].size:
         return None, [*matrices.notes, "aggregate: no task has every policy's final reward; none written"]
-    result = estimates(matrices, reps)
+    result = estimates(matrices, reps, challengers)
     (out_dir / "aggregate.md").write_text(
         markdown(matrices, result) + "".join(f"\nNote: {n}\n" for n in matrices.notes)
     )

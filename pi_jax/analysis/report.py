@@ -16,9 +16,17 @@ from pi_jax.analysis.evaluation_report import write_evaluation
 from pi_jax.analysis.learners import learners_table
 from pi_jax.analysis.peers import peers_table
 from pi_jax.analysis.random_scores import RANDOM_SCORES
-from pi_jax.analysis.runs import in_table_order, load_run, policy_order, version_notes, with_variant_labels
+from pi_jax.analysis.runs import (
+    in_table_order,
+    load_run,
+    physics_notes,
+    policy_order,
+    version_notes,
+    with_variant_labels,
+)
 from pi_jax.analysis.tables import markdown_table, paper_table, table_rows
 from pi_jax.analysis.update_sizes import WINDOW, kl_table, run_window_means, updates_table
+from pi_jax.errors import UserError
 
 
 def write_report(
@@ -29,8 +37,10 @@ def write_report(
     band: str = "std",
     random_scores: str | pathlib.Path = RANDOM_SCORES,
     update_window: tuple[int, int] = WINDOW,
+    improvement: Sequence[str] = ("pi",),
 ) -> dict[str, Any]:
-    """Writes learning_curves.png, table1.md, table1.csv and (where the runs allow, see
+    """Writes learning_curves.png, table1.md, table1.csv, peers.md (with `paper`, where a task has
+    published PPO at 1M steps) and (where the runs allow, see
     pi_jax.analysis.aggregate_report) aggregate.md and aggregate.png, evaluation.md (where a run has
     an eval.json), updates.md and kl.md (where a run is long enough, pi_jax.analysis.update_sizes) and
     learners.md (where a policy has runs under PPO and another learner, pi_jax.analysis.learners) to
@@ -39,9 +49,15 @@ def write_report(
     with `paper`; `peers`: with `paper`, the Gymnasium tasks at 1M steps beside published PPO).
     `smooth`: the curves' smoothing window in env steps (None: `default_window`;
     0: raw); `band`: one of BANDS; `random_scores`: the CSV of untrained-policy returns;
-    `update_window`: the updates (first, last) that updates.md averages."""
+    `update_window`: the updates (first, last) that updates.md averages; `improvement`: the
+    policies (labels, e.g. "pi[balanced]") whose probability of beating each other policy
+    aggregate.md gives. Raises UserError when one of them has no runs."""
     runs = in_table_order(with_variant_labels([load_run(d) for d in run_dirs]))
-    notes = [n for r in runs for n in r.notes] + version_notes(runs)
+    labels = list(dict.fromkeys(r.policy for r in runs))
+    for challenger in improvement:
+        if challenger not in labels:
+            raise UserError(f"--improvement: no runs of policy {challenger!r} among {', '.join(labels)}")
+    notes = [n for r in runs for n in r.notes] + version_notes(runs) + physics_notes(runs)
     for env in dict.fromkeys(r.env for r in runs):
         lengths = {int(r.env_steps[-1]) if len(r.env_steps) else 0 for r in runs if r.env == env}
         if len(lengths) > 1:
@@ -56,9 +72,10 @@ def write_report(
     (out_dir / "table1.md").write_text(
         markdown_table(table)
         + "".join(f"\n{claim}\n" for claim in table.notes)
-        + (f"\n**At 1M env steps, beside published PPO:**\n\n{peers}" if peers else "")
         + "".join(f"\nNote: {n}\n" for n in notes)
     )
+    if peers:
+        (out_dir / "peers.md").write_text(peers)
     with open(out_dir / "table1.csv", "w", newline="") as f:
         csv.writer(f).writerows([table.header, *table.rows])
     means = run_window_means(runs, update_window)  # every run's metrics.csv, read once for both tables
@@ -72,7 +89,7 @@ def write_report(
     window = plot_learning_curves(runs, out_dir / "learning_curves.png", smooth, band)
     policies = sorted(dict.fromkeys(r.policy for r in runs), key=policy_order)
     aggregates, aggregate_notes = write_aggregates(
-        runs, out_dir, policies, paper_table(), colours(policies), random_scores
+        runs, out_dir, policies, paper_table(), colours(policies), random_scores, challengers=improvement
     )
     notes += aggregate_notes
     return {
@@ -87,7 +104,7 @@ def write_report(
         "bold": table.bold,
         "table": table,
         "claims": table.notes,
-        "peers": peers,
+        "peers": out_dir / "peers.md" if peers else None,
         "updates": out_dir / "updates.md" if updates else None,
         "kl": out_dir / "kl.md" if updates else None,
         "learners": out_dir / "learners.md" if learners else None,

@@ -111,20 +111,41 @@ def load_run(run_dir: str | pathlib.Path) -> RunCurves:
     )
 
 
+def _split_note(what: str, groups: dict[str, list[str]]) -> str:
+    """'runs used different WHAT: A (x, y); B (the other 5)': the runs of every group but the
+    largest named, the largest counted."""
+    common, *others = sorted(groups, key=lambda g: (-len(groups[g]), g))
+    named = "; ".join(f"{g} ({', '.join(groups[g])})" for g in others)
+    return f"runs used different {what}: {named}; {common} (the other {len(groups[common])})"
+
+
+def _cell_name(run: RunCurves) -> str:
+    return f"{run.run_dir.parent.name}/{run.run_dir.name}"
+
+
 def version_notes(runs: Sequence[RunCurves]) -> list[str]:
-    """One note per library whose version differs between the runs that record versions."""
+    """One note if the runs that record versions differ in any library's: the runs grouped by the
+    versions of the libraries that differ."""
     recorded = [r for r in runs if r.versions]
-    notes = []
-    for package in dict.fromkeys(p for r in recorded for p in r.versions):
-        used = {}
-        for run in recorded:
-            used.setdefault(run.versions.get(package, "not recorded"), []).append(run.run_dir.name)
-        if len(used) > 1:
-            notes.append(
-                f"runs used different {package} versions: "
-                + "; ".join(f"{version} ({', '.join(names)})" for version, names in sorted(used.items()))
-            )
-    return notes
+    packages = list(dict.fromkeys(p for r in recorded for p in r.versions))
+    differ = [p for p in packages if len({r.versions.get(p, "not recorded") for r in recorded}) > 1]
+    if not differ:
+        return []
+    groups: dict[str, list[str]] = {}
+    for run in recorded:
+        key = ", ".join(f"{p} {run.versions.get(p, 'not recorded')}" for p in differ)
+        groups.setdefault(key, []).append(_cell_name(run))
+    return [_split_note("library versions", groups)]
+
+
+def physics_notes(runs: Sequence[RunCurves]) -> list[str]:
+    """One note where the runs of MuJoCo tasks trained on different physics (C MuJoCo, MJX): the
+    same tasks, so the same distributions are expected, but not the same numbers."""
+    groups: dict[str, list[str]] = {}
+    for run in runs:
+        if run.config is not None and run.config.physics is not None:
+            groups.setdefault(run.config.physics, []).append(_cell_name(run))
+    return [_split_note("physics", groups)] if len(groups) > 1 else []
 
 
 def _number(value: Any) -> float:
