@@ -18,10 +18,8 @@ machine, `--parallel` at a time (default 1: one run already uses every core of a
 submitit as `slurm_KEY`, e.g. `--slurm partition=gpu`); a cell warned of its time limit or
 preempted saves its checkpoint and is requeued, and resumes where it stopped.
 
-Each cell's `train.py` watches its own training process (pi_jax.run.supervisor): one whose
-`metrics.csv` stops growing (a compiled program can hang on the CPU, every thread idle) is
-killed after `--stall-min` minutes, or 20 times the median gap between its chunks if that is
-longer, and the run continues from its last checkpoint, up to MAX_STALLS times.
+Each cell's `train.py` watches its own training process for stalls, as every `train.py` run does
+(`--stall-min` is passed on; the rule: pi_jax.run.watchdog).
 """
 
 from __future__ import annotations
@@ -34,6 +32,7 @@ from typing import Any
 
 import yaml
 
+import pi_jax
 from pi_jax.config import ConfigError
 from pi_jax.errors import UserError, exit_with_error
 from pi_jax.jobs.cell_job import CellJob, commands, shown
@@ -101,6 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    pi_jax.setup()  # before jax starts: XLA's CPU flags, MuJoCo's GL backend, the stderr filter
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -1,10 +1,8 @@
 """One cell's submitit job: its commands (`train.py`, then `evaluate`) as child processes.
 
-`train.py` watches its own training process (pi_jax.run.supervisor): one that stalls (a
-compiled program can hang on the CPU, every thread idle: docs/xla-hangs.md) is killed after
-`stall_minutes`, or 20 times the median gap between its chunks if that is longer, and the run
-continues from its last checkpoint, up to `--max-stalls` times. On SLURM's time-limit or preemption warning the training
-process saves and the job is requeued.
+`train.py` watches its own training process for stalls (pi_jax.run.supervisor; what a stall is:
+pi_jax.run.watchdog), with this job's `stall_minutes`. On SLURM's time-limit or preemption
+warning the training process saves and the job is requeued.
 """
 
 from __future__ import annotations

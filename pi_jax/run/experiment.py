@@ -96,7 +96,8 @@ class Program:
 
 
 TRAINERS = {"ppo": PPOTrainer, "acktr": ACKTRTrainer}
-"""The learner of each `config.algorithm`; both act, normalise and chunk with PPOTrainer's code."""
+"""The learner of each `config.algorithm`; both act, normalise and chunk with the shared on-policy program
+(`pi_jax.learners.onpolicy.trainer.OnPolicyTrainer`)."""
 
 
 def build_program(config: Config) -> Program:

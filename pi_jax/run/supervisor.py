@@ -1,11 +1,9 @@
 """A training process watched from outside: one that stalls is killed and its run continued.
 
-A compiled program can hang on the CPU: the process stays alive, every thread idle, the main
-thread waiting on a buffer that never fills. jaxlib 0.10's batched LAPACK calls did (fixed in the
-locked jaxlib), and this is the net for any hang not yet known (docs/xla-hangs.md). Nothing inside the
-process can notice, and a hung process never gets to run a Python signal handler. So
-`train.py` runs the training in a child process and watches RUN_DIR/metrics.csv, which grows
-after every chunk (`pi_jax.run.watchdog.Watchdog`: the rule of what a stall is). A stalled
+A compiled program can hang on the CPU (docs/xla-hangs.md), and a hung process never gets to
+run a Python signal handler. So `train.py` runs the training in a child process and watches
+RUN_DIR/metrics.csv, which grows after every chunk (`pi_jax.run.watchdog.Watchdog`: the rule
+of what a stall is). A stalled
 child is killed (SIGKILL) and the run continued from its latest checkpoint with `--resume`, at
 most `max_stalls` times; a run resumed from a checkpoint ends bit for bit as if it had never
 stopped. Between chunks nothing is written but whole rows and orbax's atomic checkpoints, and

@@ -1,8 +1,8 @@
 """When a training process has stalled: its metrics file stops growing.
 
 A compiled program can hang on the CPU (the process alive, every thread idle, the main thread
-waiting on a buffer forever): jaxlib 0.10's batched LAPACK calls did (docs/xla-hangs.md), and a
-hang no one has met yet may. Nothing in the process can notice; its parent can, by
+waiting on a buffer forever; the hangs met so far: docs/xla-hangs.md). Nothing in the process
+can notice; its parent can, by
 watching RUN_DIR/metrics.csv, which grows after every chunk. `train.py` watches its training
 process so (pi_jax.run.supervisor), kills it when it stalls and continues the run from its last
 checkpoint.
