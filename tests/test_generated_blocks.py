@@ -1,6 +1,7 @@
 """Generated blocks: a document's results are its report's files, copied, never typed."""
 
 import pathlib
+import re
 
 import pytest
 
@@ -62,10 +63,15 @@ def test_a_missing_source_or_block_is_refused_and_nothing_is_written(document):
 @pytest.mark.parametrize(
     ("document", "shown"),
     [
-        ("README.md", ["docs/gym/table1.md", "docs/table1/table1.md", "docs/table1/aggregate.md"]),
+        ("README.md", ["docs/gym/table1.md"]),
         (
             "docs/results.md",
             [
+                "gym/table1.md",
+                "gym/peers.md",
+                "gym/aggregate.md",
+                "presets/aggregate.md",
+                "balanced_ablations/aggregate.md",
                 "table1/table1.md",
                 "table1/aggregate.md",
                 "acktr/table1.md",
@@ -82,3 +88,24 @@ def test_the_documents_show_the_committed_reports(document, shown):
     path = ROOT / document
     assert set(shown) <= set(generated_blocks.blocks(path.read_text()))
     assert generated_blocks.stale_blocks(path) == []
+
+
+INTERVAL = re.compile(r"\d+\.\d+ \[-?\d+\.\d+, -?\d+\.\d+\]")
+"""An estimate with its confidence interval as the reports write it: 0.43 [0.30, 0.57]."""
+
+
+def typed_intervals(document: str) -> list[str]:
+    """The estimates with intervals that `document` gives in its prose, outside its generated blocks."""
+    return INTERVAL.findall(generated_blocks.BLOCK.sub("", document))
+
+
+def test_typed_intervals_are_found_outside_the_generated_blocks_only():
+    document = "P is 0.43 [0.30, 0.57].\n<!-- generated from a.md -->\n| 0.50 [0.40, 0.60] |\n<!-- end generated -->\n"
+    assert typed_intervals(document) == ["0.43 [0.30, 0.57]"]
+
+
+@pytest.mark.parametrize("document", ["README.md", *(f"docs/{p.name}" for p in sorted((ROOT / "docs").glob("*.md")))])
+def test_no_estimate_with_an_interval_is_typed_by_hand(document):
+    """Probabilities of improvement and aggregates come from the reports' generated blocks, where
+    `make results` keeps them current; prose that types one by hand goes stale."""
+    assert typed_intervals((ROOT / document).read_text()) == []
