@@ -114,8 +114,8 @@ def test_report_notes_runs_made_with_different_library_versions(tiny_run, tmp_pa
     used = sorted(
         [("0.10.2", f"{tmp_path.name}/other"), (versions.installed()["jax"], f"{pi_dir.parent.name}/{pi_dir.name}")]
     )
-    (first, first_run), (second, _) = used  # one run each: the versions sort them
-    assert f"runs used different library versions: jax {first} ({first_run}); jax {second} (the other 1)" in notes
+    (first, _), (second, second_run) = used  # one run each: the first in order is the one counted
+    assert f"runs used different library versions: jax {second} ({second_run}); jax {first} (the other 1)" in notes
     assert not any("flax" in n for n in notes)
     assert not any("versions" in n for n in write_report([pi_dir], tmp_path / "same")["notes"])
 
