@@ -6,9 +6,10 @@ from types import SimpleNamespace
 from pi_jax.analysis.evaluation_report import write_evaluation
 
 
-def evaluated_run(tmp_path, name, policy, branches, deterministic=True, gymnasium=None):
+def evaluated_run(tmp_path, name, policy, branches, deterministic=True, gymnasium=None, physics=None):
     """A run directory holding only an eval.json of the given {branch: (mean, std)} (and the
-    Gymnasium evaluation's (mean, std))."""
+    Gymnasium evaluation's (mean, std), and the physics it names; None: an eval.json from before
+    it named one)."""
     run_dir = tmp_path / name
     run_dir.mkdir()
     report = {
@@ -16,6 +17,8 @@ def evaluated_run(tmp_path, name, policy, branches, deterministic=True, gymnasiu
         "deterministic": deterministic,
         "branches": {b: {"mean": m, "std": s, "per_seed": {}} for b, (m, s) in branches.items()},
     }
+    if physics is not None:
+        report["physics"] = physics
     if gymnasium is not None:
         report["gymnasium"] = {"mean": gymnasium[0], "std": gymnasium[1], "per_seed": {}}
     (run_dir / "eval.json").write_text(json.dumps(report))
@@ -46,18 +49,19 @@ def test_a_policy_evaluated_in_gymnasium_shows_what_it_keeps_there(tmp_path):
         evaluated_run(tmp_path, "pi", "pi", {"all": (1957.0, 1039.0)}, gymnasium=(2407.69, 853.11)),
         evaluated_run(tmp_path, "mlp", "mlp", {"all": (1764.1, 888.8)}),
         evaluated_run(tmp_path, "reacher", "scn", {"all": (-5.3, 0.7)}, gymnasium=(-4.7, 0.9)),
-        evaluated_run(tmp_path, "ant", "lstm", {"all": (1.9, 7.2)}, gymnasium=(13.6, 22.3)),
+        evaluated_run(tmp_path, "ant", "lstm", {"all": (1.9, 7.2)}, gymnasium=(13.6, 22.3), physics="mujoco"),
     ]
     lines = write_evaluation(runs, tmp_path).read_text().splitlines()
     assert "In Gymnasium itself" in lines[9]
-    assert lines[11] == "| task | policy | MJX | Gymnasium (C MuJoCo) | kept |"
+    assert lines[11] == "| task | policy | physics | in pi_jax | Gymnasium (C MuJoCo) | kept |"
     assert lines[13:16] == [
-        "| hopper | pi | 1957.0 ± 1039.0 | 2407.7 ± 853.1 | 123% |",
+        "| hopper | pi | mjx | 1957.0 ± 1039.0 | 2407.7 ± 853.1 | 123% |",
         # A share of a negative return would read backwards (-4.7 over -5.3: "89%" for a better return).
-        "| hopper | scn | -5.3 ± 0.7 | -4.7 ± 0.9 | – |",
+        "| hopper | scn | mjx | -5.3 ± 0.7 | -4.7 ± 0.9 | – |",
         # Nor is a share of a return within its spread of zero worth reading ("706%").
-        "| hopper | lstm | 1.9 ± 7.2 | 13.6 ± 22.3 | – |",
+        "| hopper | lstm | mujoco | 1.9 ± 7.2 | 13.6 ± 22.3 | – |",
     ]
-    assert lines[17] == (
-        "kept: the Gymnasium return over the MJX return, where the MJX return is positive and above its std over seeds."
+    assert (
+        lines[17]
+        == "kept: the Gymnasium return over pi_jax's, where pi_jax's is positive and above its std over seeds."
     )

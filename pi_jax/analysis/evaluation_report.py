@@ -4,8 +4,9 @@
 This is the paper's branch ablation in one table: a row of a trained PI policy gives its
 linear branch acting alone in the "linear branch alone" column, and the row of a `linear`
 policy trained on its own gives that policy in the "whole policy" column, so the two compare.
-Runs evaluated in Gymnasium too (`--gymnasium`) get a second table: the whole policy in MJX, in
-Gymnasium itself (C MuJoCo), and the share of its MJX return it keeps there.
+Runs evaluated in Gymnasium too (`--gymnasium`) get a second table: the whole policy in pi_jax
+(on the physics the run trained on: MJX, or C MuJoCo in float32), in Gymnasium itself (C MuJoCo,
+float64), and the share of its pi_jax return it keeps there.
 """
 
 from __future__ import annotations
@@ -45,14 +46,16 @@ def _mean_std(result: dict[str, Any]) -> str:
 
 
 def transfer_rows(evaluated: Sequence[tuple[Any, dict[str, Any]]]) -> tuple[list[str], list[list[str]]]:
-    """(header, rows) of the (run, eval.json) pairs evaluated in Gymnasium: the whole policy's
-    return in MJX and in Gymnasium (mean ± std over seeds) and the share of the first kept in the
-    second."""
-    header = ["task", "policy", "MJX", "Gymnasium (C MuJoCo)", "kept"]
+    """(header, rows) of the (run, eval.json) pairs evaluated in Gymnasium: the physics pi_jax
+    evaluated on, the whole policy's return there and in Gymnasium (mean ± std over seeds) and the
+    share of the first kept in the second. An eval.json without `physics` is from before C MuJoCo
+    ran the Gymnasium tasks, on MJX."""
+    header = ["task", "policy", "physics", "in pi_jax", "Gymnasium (C MuJoCo)", "kept"]
     rows = [
         [
             run.env,
             run.policy,
+            e.get("physics", "mjx"),
             _mean_std(e["branches"]["all"]),
             _mean_std(e["gymnasium"]),
             _kept(e["branches"]["all"], e["gymnasium"]["mean"]),
@@ -63,12 +66,12 @@ def transfer_rows(evaluated: Sequence[tuple[Any, dict[str, Any]]]) -> tuple[list
     return header, rows
 
 
-def _kept(mjx: dict[str, Any], gymnasium_mean: float) -> str:
-    """The Gymnasium return as a share of the MJX return (eval.json's {"mean", "std"} over seeds).
-    Empty where the MJX return is not positive (Reacher's are negative), as a share of it would
+def _kept(ours: dict[str, Any], gymnasium_mean: float) -> str:
+    """The Gymnasium return as a share of pi_jax's (eval.json's {"mean", "std"} over seeds).
+    Empty where pi_jax's return is not positive (Reacher's are negative), as a share of it would
     read backwards (a better return, a smaller share), and where it is within its spread over
     seeds of zero (a policy that learnt nothing), as a share of noise says nothing."""
-    return f"{100 * gymnasium_mean / mjx['mean']:.0f}%" if mjx["mean"] > mjx["std"] else ""
+    return f"{100 * gymnasium_mean / ours['mean']:.0f}%" if ours["mean"] > ours["std"] else ""
 
 
 def write_evaluation(runs: Sequence[Any], out_dir: pathlib.Path) -> pathlib.Path | None:
@@ -83,8 +86,7 @@ def write_evaluation(runs: Sequence[Any], out_dir: pathlib.Path) -> pathlib.Path
     transfer = (
         "\n\nIn Gymnasium itself, the same saved policies (`python -m pi_jax.evaluate RUN_DIR --gymnasium`):\n\n"
         + "\n".join(table_lines(transfer_header, transfers))
-        + "\n\nkept: the Gymnasium return over the MJX return, where the MJX return is positive and above its std"
-        " over seeds."
+        + "\n\nkept: the Gymnasium return over pi_jax's, where pi_jax's is positive and above its std over seeds."
         if transfers
         else ""
     )
