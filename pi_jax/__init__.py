@@ -55,7 +55,8 @@ def setup(stderr_filter: bool = True) -> None:
     """
     bridge = _sys.modules.get("jax._src.xla_bridge")
     flags = _os.environ.get("XLA_FLAGS", "")
-    if getattr(bridge, "_backends", None) and xla_flags(flags, usable_cores()) != flags:
+    wanted = xla_flags(flags, usable_cores())
+    if getattr(bridge, "_backends", None) and wanted != flags:
         import warnings
 
         warnings.warn(
@@ -63,7 +64,7 @@ def setup(stderr_filter: bool = True) -> None:
             "process: call it before the first jax computation",
             stacklevel=2,
         )
-    _os.environ["XLA_FLAGS"] = xla_flags(flags, usable_cores())
+    _os.environ["XLA_FLAGS"] = wanted
     if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
         _os.environ["MUJOCO_GL"] = "egl"
     if stderr_filter:

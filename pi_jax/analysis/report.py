@@ -53,10 +53,10 @@ def write_report(
     policies (labels, e.g. "pi[balanced]") whose probability of beating each other policy
     aggregate.md gives. Raises UserError when one of them has no runs."""
     runs = in_table_order(with_variant_labels([load_run(d) for d in run_dirs]))
-    labels = list(dict.fromkeys(r.policy for r in runs))
+    policies = sorted(dict.fromkeys(r.policy for r in runs), key=policy_order)
     for challenger in improvement:
-        if challenger not in labels:
-            raise UserError(f"--improvement: no runs of policy {challenger!r} among {', '.join(labels)}")
+        if challenger not in policies:
+            raise UserError(f"--improvement: no runs of policy {challenger!r} among {', '.join(policies)}")
     notes = [n for r in runs for n in r.notes] + version_notes(runs) + physics_notes(runs)
     for env in dict.fromkeys(r.env for r in runs):
         lengths = {int(r.env_steps[-1]) if len(r.env_steps) else 0 for r in runs if r.env == env}
@@ -87,7 +87,6 @@ def write_report(
     if learners:
         (out_dir / "learners.md").write_text(learners)
     window = plot_learning_curves(runs, out_dir / "learning_curves.png", smooth, band)
-    policies = sorted(dict.fromkeys(r.policy for r in runs), key=policy_order)
     aggregates, aggregate_notes = write_aggregates(
         runs, out_dir, policies, paper_table(), colours(policies), random_scores, challengers=improvement
     )

@@ -111,12 +111,14 @@ def load_run(run_dir: str | pathlib.Path) -> RunCurves:
     )
 
 
-def _split_note(what: str, groups: dict[str, list[str]]) -> str:
-    """'runs used different WHAT: A (x, y); B (the other 5)': the runs of every group but the
-    largest named, the largest counted."""
+def _split_notes(what: str, groups: dict[str, list[str]]) -> list[str]:
+    """['runs used different WHAT: A (x, y); B (the other 5)'] where the runs fall in more than one
+    group: the runs of every group but the largest named, the largest counted; [] otherwise."""
+    if len(groups) < 2:
+        return []
     common, *others = sorted(groups, key=lambda g: (-len(groups[g]), g))
     named = "; ".join(f"{g} ({', '.join(groups[g])})" for g in others)
-    return f"runs used different {what}: {named}; {common} (the other {len(groups[common])})"
+    return [f"runs used different {what}: {named}; {common} (the other {len(groups[common])})"]
 
 
 def _cell_name(run: RunCurves) -> str:
@@ -129,13 +131,11 @@ def version_notes(runs: Sequence[RunCurves]) -> list[str]:
     recorded = [r for r in runs if r.versions]
     packages = list(dict.fromkeys(p for r in recorded for p in r.versions))
     differ = [p for p in packages if len({r.versions.get(p, "not recorded") for r in recorded}) > 1]
-    if not differ:
-        return []
     groups: dict[str, list[str]] = {}
     for run in recorded:
         key = ", ".join(f"{p} {run.versions.get(p, 'not recorded')}" for p in differ)
         groups.setdefault(key, []).append(_cell_name(run))
-    return [_split_note("library versions", groups)]
+    return _split_notes("library versions", groups)
 
 
 def physics_notes(runs: Sequence[RunCurves]) -> list[str]:
@@ -145,7 +145,7 @@ def physics_notes(runs: Sequence[RunCurves]) -> list[str]:
     for run in runs:
         if run.config is not None and run.config.physics is not None:
             groups.setdefault(run.config.physics, []).append(_cell_name(run))
-    return [_split_note("physics", groups)] if len(groups) > 1 else []
+    return _split_notes("physics", groups)
 
 
 def _number(value: Any) -> float:
