@@ -44,7 +44,8 @@ lint: setup
 
 # The results: the reports of the committed runs (docs/gym, docs/balanced: PI under the balanced
 # preset beside the paper preset's SCN and MLP, docs/presets: both presets' PI together,
-# docs/balanced_ablations: the LSTM branch trained alone under the balanced preset beside its PI and MLP, docs/table1,
+# docs/balanced_ablations: the LSTM branch trained alone and PI's wider and deeper LSTM under the balanced preset
+# beside its PI and MLP, docs/gym_ablations: the paper's ablations on Gymnasium's tasks beside PI, docs/table1,
 # docs/acktr, docs/acktr_gym (both ACKTR presets beside PPO on Hopper-v5 and HalfCheetah-v5), docs/ablations, docs/diagnosis: issue 28's short runs, compared over their updates 75-100,
 # the Gymnasium tasks' bench: docs/gymnasium-tasks.md, and PPO's beside both ACKTRs': docs/acktr.md),
 # their tables copied into the generated blocks of README.md (Table 1 on Gymnasium's tasks) and of
@@ -56,6 +57,9 @@ evaluated = $(patsubst %/eval.json,%,$(wildcard $(1)/eval.json))
 GYM = $(call evaluated,results/gym/*)
 BALANCED = $(call evaluated,results/balanced/*-pi)
 BALANCED_LSTM = $(call evaluated,results/balanced/*-lstm)
+BALANCED_WIDER_DEEPER = $(call evaluated,results/balanced/*-pi-*)
+GYM_ABLATIONS = $(call evaluated,results/gym_ablations/*)
+GYM_ABLATION_TASKS = $(sort $(foreach d,$(GYM_ABLATIONS),$(firstword $(subst -v5-, ,$(notdir $(d))))-v5))
 ACKTR_GYM = $(call evaluated,results/acktr_gym/*) $(call evaluated,results/acktr_cont/*)
 PPO_OF_ACKTR_GYM = $(filter %/Hopper-v5-pi %/Hopper-v5-mlp %/HalfCheetah-v5-pi %/HalfCheetah-v5-mlp,$(GYM))
 BENCH = docs/results/bench-2026-12-18-gymnasium
@@ -75,7 +79,10 @@ results: setup
 	$(if $(BALANCED),$(BIN)/python -m pi_jax.report $(GYM) $(BALANCED) --out docs/presets --improvement pi \
 		--improvement 'pi[balanced]' --readme docs/results.md)
 	$(if $(BALANCED_LSTM),$(BIN)/python -m pi_jax.report $(BALANCED_LSTM:%-lstm=%-pi) $(BALANCED_LSTM) \
-		$(BALANCED_LSTM:results/balanced/%-lstm=results/gym/%-mlp) --out docs/balanced_ablations --readme docs/results.md)
+		$(BALANCED_LSTM:results/balanced/%-lstm=results/gym/%-mlp) $(BALANCED_WIDER_DEEPER) --out docs/balanced_ablations \
+		--readme docs/results.md)
+	$(if $(GYM_ABLATIONS),$(BIN)/python -m pi_jax.report $(GYM_ABLATION_TASKS:%=results/gym/%-pi) $(GYM_ABLATIONS) \
+		--out docs/gym_ablations --readme docs/results.md)
 	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme docs/results.md --readme docs/stability.md
 	$(BIN)/python -m pi_jax.report results/table1/brax-hopper-pi results/table1/brax-hopper-mlp results/acktr/* \
 		--out docs/acktr --readme docs/results.md

@@ -10,7 +10,9 @@ DIR/table1.md and DIR/table1.csv (rows: tasks; columns: average and final reward
 per policy, mean +- std over seeds), DIR/aggregate.md and DIR/aggregate.png (normalised
 scores across tasks: IQM, mean and P(PI > rival) with stratified-bootstrap CIs;
 pi_jax.analysis.aggregate_report), DIR/evaluation.md where runs have an eval.json (each run's
-evaluation, branch by branch; pi_jax.analysis.evaluation_report), DIR/updates.md (how large the
+evaluation, branch by branch; pi_jax.analysis.evaluation_report), DIR/branches.md where a PI run's
+branches were evaluated alone (each branch's share of the whole policy's gain over an untrained
+one, and beside the same branch trained alone; pi_jax.analysis.branch_report), DIR/updates.md (how large the
 updates of FIRST-LAST were, default 200-600: KL, clipping, each branch's update; pi_jax.analysis.update_sizes),
 DIR/kl.md (their KL and clipping alone, a column per policy), DIR/learners.md where a policy has
 runs under PPO and another learner (each as a share of PPO's; pi_jax.analysis.learners), and prints
@@ -25,7 +27,7 @@ Runs of one policy whose configs differ (an ablation) are labelled by the keys t
 (pi_jax.analysis.generated_blocks), so that a document's results are always the report's.
 
 The pieces are in pi_jax.analysis: `runs` (reading and labelling runs), `tables`, `claims`,
-`curves`, `aggregate_report`, `evaluation_report`, and `report.write_report`, which writes them all.
+`curves`, `aggregate_report`, `evaluation_report`, `branch_report`, and `report.write_report`, which writes them all.
 """
 
 from __future__ import annotations
@@ -101,7 +103,8 @@ def main(argv: list[str] | None = None) -> int:
             improvement=args.improvement or ["pi"],
         )
         tables = {result["markdown"]} | ({pathlib.Path(args.out) / "aggregate.md"} if result["aggregates"] else set())
-        tables |= {result[name] for name in ("evaluation", "updates", "kl", "learners", "peers") if result[name]}
+        optional = ("evaluation", "branches", "updates", "kl", "learners", "peers")
+        tables |= {result[name] for name in optional if result[name]}
         refreshed = {document: generated_blocks.refresh(document, tables) for document in args.readme}
     except UserError as error:
         exit_with_error(parser, error)
@@ -114,8 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     if result["aggregates"]:
         print((pathlib.Path(args.out) / "aggregate.md").read_text().split("\nNote: ")[0], end="")
         written += [pathlib.Path(args.out) / name for name in ("aggregate.md", "aggregate.png")]
-    if result["evaluation"]:
-        written.append(result["evaluation"])
+    written += [result[name] for name in ("evaluation", "branches") if result[name]]
     if result["updates"]:
         written += [result["updates"], result["kl"]]
     if result["learners"]:

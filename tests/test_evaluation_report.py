@@ -1,8 +1,10 @@
-"""The report's evaluation.md: a trained PI's branches alone beside policies trained alone."""
+"""The report's evaluation.md and branches.md: a trained PI's branches alone, as shares of the whole
+policy and beside the policies trained alone."""
 
 import json
 from types import SimpleNamespace
 
+from pi_jax.analysis.branch_report import write_branches
 from pi_jax.analysis.evaluation_report import write_evaluation
 
 
@@ -65,3 +67,56 @@ def test_a_policy_evaluated_in_gymnasium_shows_what_it_keeps_there(tmp_path):
         lines[17]
         == "kept: the Gymnasium return over pi_jax's, where pi_jax's is positive and above its std over seeds."
     )
+
+
+RANDOM = {"hopper": 13.0, "reacher": -61.4}
+
+
+def test_each_branch_keeps_a_share_of_the_whole_policys_gain_over_an_untrained_one(tmp_path):
+    runs = [
+        evaluated_run(tmp_path, "pi", "pi", {"all": (2013.0, 500.0), "linear": (213.0, 9.0), "lstm": (4013.0, 1.0)}),
+        evaluated_run(tmp_path, "flat", "pi[balanced]", {"all": (20.0, 8.0), "linear": (10.0, 1.0)}),
+        evaluated_run(tmp_path, "mlp", "mlp", {"all": (1764.1, 888.8)}),
+    ]
+    runs.append(
+        SimpleNamespace(
+            **{
+                **vars(evaluated_run(tmp_path, "r", "pi", {"all": (-5.0, 0.5), "nonlinear": (-10.0, 1.2)})),
+                "env": "reacher",
+            }
+        )
+    )
+    lines = write_branches(runs, tmp_path, RANDOM).read_text().splitlines()
+    keeps = " | ".join(f"{b} branch alone keeps" for b in ("linear", "nonlinear", "lstm"))
+    assert lines[0] == f"| task | policy | whole policy | {keeps} |"
+    assert lines[2:5] == [
+        # (213 - 13) / (2013 - 13) = 10%; the LSTM alone doubles the gain: 200%.
+        "| hopper | pi | 2013.0 ± 500.0 | 10% | – | 200% |",
+        # A gain of 7 within a std of 8 over seeds: no share.
+        "| hopper | pi[balanced] | 20.0 ± 8.0 | – | – | – |",
+        # Negative returns: (-10 + 61.4) / (-5 + 61.4) = 91%, not a ratio of returns (200%).
+        "| reacher | pi | -5.0 ± 0.5 | – | 91% | – |",
+    ]
+    assert lines[5] == "" and lines[6].startswith("keeps: ") and len(lines) == 7  # no trained-alone policy: no pairs
+
+
+def test_a_trained_pis_branches_alone_sit_beside_the_same_branches_trained_alone(tmp_path):
+    runs = [
+        evaluated_run(tmp_path, "pi", "pi", {"all": (2013.0, 500.0), "linear": (213.0, 9.0), "lstm": (40.0, 1.0)}),
+        evaluated_run(tmp_path, "wide", "pi[lstm_hidden_size=128]", {"all": (900.0, 1.0), "linear": (1.0, 1.0)}),
+        evaluated_run(tmp_path, "linear", "linear", {"all": (1000.0, 10.0)}),
+        evaluated_run(tmp_path, "lstm", "lstm", {"all": (1500.0, 20.0)}),
+        evaluated_run(tmp_path, "nonlinear", "nonlinear", {"all": (700.0, 30.0)}),  # PI's eval has no nonlinear
+    ]
+    lines = write_branches(runs, tmp_path, RANDOM).read_text().splitlines()
+    table = lines[lines.index("| task | branch | in the trained PI, alone | trained on its own |") :]
+    assert table[2:4] == [
+        "| hopper | linear | 213.0 ± 9.0 | 1000.0 ± 10.0 |",
+        "| hopper | lstm | 40.0 ± 1.0 | 1500.0 ± 20.0 |",
+    ]
+    assert table[4] == "" and "trained under the same protocol" in table[5]
+
+
+def test_no_branch_evaluated_no_branches_file(tmp_path):
+    runs = [evaluated_run(tmp_path, "mlp", "mlp", {"all": (1764.1, 888.8)})]
+    assert write_branches(runs, tmp_path, RANDOM) is None and not (tmp_path / "branches.md").exists()

@@ -36,12 +36,13 @@ def evaluation_rows(evaluated: Sequence[tuple[Any, dict[str, Any]]]) -> tuple[li
     header = ["task", "policy", *(BRANCH_COLUMNS[b] for b in branches), "episodes per seed"]
     rows = []
     for run, e in evaluated:
-        cells = [_mean_std(e["branches"][b]) if b in e["branches"] else "" for b in branches]
+        cells = [mean_std(e["branches"][b]) if b in e["branches"] else "" for b in branches]
         rows.append([run.env, run.policy, *cells, str(e["episodes_per_seed"])])
     return header, rows
 
 
-def _mean_std(result: dict[str, Any]) -> str:
+def mean_std(result: dict[str, Any]) -> str:
+    """eval.json's {"mean", "std"} over seeds as `1957.0 ± 1039.0`."""
     return f"{result['mean']:.1f} ± {result['std']:.1f}"
 
 
@@ -56,8 +57,8 @@ def transfer_rows(evaluated: Sequence[tuple[Any, dict[str, Any]]]) -> tuple[list
             run.env,
             run.policy,
             e.get("physics", "mjx"),
-            _mean_std(e["branches"]["all"]),
-            _mean_std(e["gymnasium"]),
+            mean_std(e["branches"]["all"]),
+            mean_std(e["gymnasium"]),
             _kept(e["branches"]["all"], e["gymnasium"]["mean"]),
         ]
         for run, e in evaluated

@@ -11,11 +11,12 @@ from collections.abc import Sequence
 from typing import Any
 
 from pi_jax.analysis.aggregate_report import write_aggregates
+from pi_jax.analysis.branch_report import write_branches
 from pi_jax.analysis.curves import colours, plot_learning_curves
 from pi_jax.analysis.evaluation_report import write_evaluation
 from pi_jax.analysis.learners import learners_table
 from pi_jax.analysis.peers import peers_table
-from pi_jax.analysis.random_scores import RANDOM_SCORES
+from pi_jax.analysis.random_scores import RANDOM_SCORES, read_random_scores
 from pi_jax.analysis.runs import (
     in_table_order,
     load_run,
@@ -42,7 +43,8 @@ def write_report(
     """Writes learning_curves.png, table1.md, table1.csv, peers.md (with `paper`, where a task has
     published PPO at 1M steps) and (where the runs allow, see
     pi_jax.analysis.aggregate_report) aggregate.md and aggregate.png, evaluation.md (where a run has
-    an eval.json), updates.md and kl.md (where a run is long enough, pi_jax.analysis.update_sizes) and
+    an eval.json), branches.md (where a PI run's eval.json has its branches alone,
+    pi_jax.analysis.branch_report), updates.md and kl.md (where a run is long enough, pi_jax.analysis.update_sizes) and
     learners.md (where a policy has runs under PPO and another learner, pi_jax.analysis.learners) to
     `out_dir`; returns paths, table,
     aggregates and notes (`claims`: PI against SCN and MLP, task by task, beside the paper's
@@ -94,6 +96,7 @@ def write_report(
     return {
         "aggregates": aggregates,
         "evaluation": write_evaluation(runs, out_dir),
+        "branches": write_branches(runs, out_dir, read_random_scores(random_scores)),
         "smoothing_window": window,
         "png": out_dir / "learning_curves.png",
         "markdown": out_dir / "table1.md",
