@@ -64,3 +64,14 @@ def test_the_window_is_the_users_and_a_bad_one_is_a_one_line_error():
     assert "Means over updates 1-20 " in updates_table([cell], run_window_means([cell], (1, 20)), (1, 20))
     never = run_window_means([cell], (2000, 3000))  # the run never got there
     assert updates_table([cell], never, (2000, 3000)) is None and kl_table(never, (2000, 3000)) is None
+
+
+def test_exact_kl_shows_where_the_in_sample_kl_misleads():
+    """Humanoid-v5's committed PI cell: approx_kl's mean is carried by rare in-sample spikes, 20 x
+    MLP's; the closed-form exact_kl, which reads no sampled action, is 2.9 x MLP's."""
+    cells = [load_run(ROOT / "results" / "gym" / f"Humanoid-v5-{p}") for p in ("pi", "mlp")]
+    lines = updates_table(cells, run_window_means(cells)).splitlines()
+    header = lines[0].strip("| ").split(" | ")
+    assert header[2:5] == ["approx_kl", "final_kl", "exact_kl"]
+    pi, mlp = ([float(x) for x in line.strip("| ").split(" | ")[2:5]] for line in lines[2:4])
+    assert pi[0] / mlp[0] > 15 and 2.5 < pi[2] / mlp[2] < 3.5

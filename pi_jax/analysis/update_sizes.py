@@ -25,6 +25,7 @@ WINDOW = (200, 600)
 COLUMNS = (
     "approx_kl",
     "final_kl",
+    "exact_kl",
     "clip_fraction",
     "kl_past_target",
     "steps_taken",
@@ -77,9 +78,10 @@ def updates_table(runs: Sequence[RunCurves], means: dict, window: tuple[int, int
         "\n".join(table_lines(["task", "policy", *shown, "final reward"], rows))
         + f"\n\nMeans over updates {first}-{last} and every seed (metrics.csv; pi_jax/analysis/update_sizes.py). "
         "`approx_kl` is PPO's mean over its minibatch steps, each measured before the step; `final_kl` the KL "
-        "on the whole rollout after the update; `kl_past_target` the share of steps taken past a KL of 0.02 "
-        "(docs/stability.md); `final reward` where the run ended (summary.json, mean ± std over seeds). A dash: "
-        "the run did not log it, or its policy has no such branch.\n"
+        "on the whole rollout after the update, both read at the sampled actions; `exact_kl` the closed-form KL "
+        "of the two Gaussians at the rollout's observations, which reads none; `kl_past_target` the share of "
+        "steps taken past a KL of 0.02 (docs/stability.md); `final reward` where the run ended (summary.json, "
+        "mean ± std over seeds). A dash: the run did not log it, or its policy has no such branch.\n"
     )
 
 
