@@ -59,7 +59,6 @@ BALANCED = $(call evaluated,results/balanced/*-pi)
 BALANCED_LSTM = $(call evaluated,results/balanced/*-lstm)
 BALANCED_WIDER_DEEPER = $(call evaluated,results/balanced/*-pi-*)
 GYM_ABLATIONS = $(call evaluated,results/gym_ablations/*)
-GYM_ABLATION_TASKS = $(sort $(foreach d,$(GYM_ABLATIONS),$(firstword $(subst -v5-, ,$(notdir $(d))))-v5))
 ACKTR_GYM = $(call evaluated,results/acktr_gym/*) $(call evaluated,results/acktr_cont/*)
 PPO_OF_ACKTR_GYM = $(filter %/Hopper-v5-pi %/Hopper-v5-mlp %/HalfCheetah-v5-pi %/HalfCheetah-v5-mlp,$(GYM))
 BENCH = docs/results/bench-2026-12-18-gymnasium
@@ -81,8 +80,7 @@ results: setup
 	$(if $(BALANCED_LSTM),$(BIN)/python -m pi_jax.report $(BALANCED_LSTM:%-lstm=%-pi) $(BALANCED_LSTM) \
 		$(BALANCED_LSTM:results/balanced/%-lstm=results/gym/%-mlp) $(BALANCED_WIDER_DEEPER) --out docs/balanced_ablations \
 		--readme docs/results.md)
-	$(if $(GYM_ABLATIONS),$(BIN)/python -m pi_jax.report $(GYM_ABLATION_TASKS:%=results/gym/%-pi) $(GYM_ABLATIONS) \
-		--out docs/gym_ablations --readme docs/results.md)
+	$(if $(GYM_ABLATIONS),$(BIN)/python -m pi_jax.report $(GYM_ABLATIONS) --out docs/gym_ablations --readme docs/results.md)
 	$(BIN)/python -m pi_jax.report results/table1/* --paper --out docs/table1 --readme docs/results.md --readme docs/stability.md
 	$(BIN)/python -m pi_jax.report results/table1/brax-hopper-pi results/table1/brax-hopper-mlp results/acktr/* \
 		--out docs/acktr --readme docs/results.md
