@@ -119,9 +119,23 @@ def test_the_shipped_sweeps_are_the_papers_table_and_ablations():
     assert gym[0].evaluate_args()[1:] == ["--gymnasium"] and table[0].evaluate_args()[1:] == []
     assert {c.config.env for c in gym} == set(config_lib.GYMNASIUM_TASKS) and len(gym) == 21
     assert {c.config.env for c in gym[:9]} == {"Hopper-v5", "Walker2d-v5", "HalfCheetah-v5"}  # the main ones first
-    balanced = load_sweep("balanced").cells  # PI (and its LSTM alone) again, under the balanced preset
+    balanced = load_sweep("balanced").cells  # PI (its LSTM alone, wider, deeper) again, under the balanced preset
     assert {(c.config.policy, c.config.lstm_learning_rate_scale) for c in balanced} == {("pi", 0.3), ("lstm", 0.3)}
-    assert len(balanced) == 9 and {c.config.env for c in balanced} == set(config_lib.GYMNASIUM_TASKS)
+    assert len(balanced) == 13 and {c.config.env for c in balanced} == set(config_lib.GYMNASIUM_TASKS)
+    assert {c.name for c in balanced[9:]} == {
+        f"{task}-pi-{change}"
+        for task in ("Hopper-v5", "Walker2d-v5")
+        for change in ("lstm_hidden_size=128", "lstm_layers=2")
+    }
+    gym_ablations = {c.name: c.config for c in load_sweep("gym_ablations").cells}  # the paper preset's, on Gymnasium
+    assert len(gym_ablations) == 18 and {c.env for c in gym_ablations.values()} == {
+        "Hopper-v5",
+        "Walker2d-v5",
+        "HalfCheetah-v5",
+    }
+    assert gym_ablations["Walker2d-v5-pi-lstm_hidden_size=128"].lstm_hidden_size == 128
+    lstm_alone = gym_ablations["Hopper-v5-lstm"].replace(physics=None)  # the sweep resolves the machine's physics
+    assert lstm_alone == config_lib.load("paper").replace(env="Hopper-v5", policy="lstm")
     paper = config_lib.load("paper")
     for cell in table:
         assert cell.config.seeds == 5 and cell.config.total_steps == 2_000_000
