@@ -62,7 +62,9 @@ def test_identical_and_shifted_policies_give_the_known_probabilities(tmp_path):
     write_random_scores(
         scores, [{"task": t, "random": r, "std": 0.0, "seeds": 1, "episodes": 1} for t, r in RANDOM.items()]
     )
-    result, notes = write_aggregates(runs, tmp_path, ["pi", "scn", "mlp"], published, POLICY_COLOURS, scores, reps=2000)
+    result, notes = write_aggregates(
+        runs, tmp_path, ["pi", "scn", "mlp"], published, POLICY_COLOURS, read_random_scores(scores), reps=2000
+    )
     assert notes == [] and result["tasks"] == ["a", "b"]
     point, low, high = result["improvement"]["pi", "scn"]
     assert point == 0.5 and low < 0.5 < high
@@ -129,7 +131,14 @@ def test_improvement_of_several_challengers_names_each_pair_once(tmp_path):
         scores, [{"task": t, "random": r, "std": 0.0, "seeds": 1, "episodes": 1} for t, r in RANDOM.items()]
     )
     result, _ = write_aggregates(
-        runs, tmp_path, ["pi", "pi[x]", "mlp"], published, POLICY_COLOURS, scores, reps=200, challengers=["pi", "pi[x]"]
+        runs,
+        tmp_path,
+        ["pi", "pi[x]", "mlp"],
+        published,
+        POLICY_COLOURS,
+        read_random_scores(scores),
+        reps=200,
+        challengers=["pi", "pi[x]"],
     )
     assert list(result["improvement"]) == [("pi", "pi[x]"), ("pi", "mlp"), ("pi[x]", "mlp")]
     assert result["improvement"]["pi", "pi[x]"] == (0.0, 0.0, 0.0) and result["improvement"]["pi[x]", "mlp"][0] == 1.0

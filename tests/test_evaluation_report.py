@@ -5,7 +5,7 @@ import json
 from types import SimpleNamespace
 
 from pi_jax.analysis.branch_report import write_branches
-from pi_jax.analysis.evaluation_report import write_evaluation
+from pi_jax.analysis.evaluation_report import read_evaluations, write_evaluation
 
 
 def evaluated_run(tmp_path, name, policy, branches, deterministic=True, gymnasium=None, physics=None):
@@ -33,7 +33,7 @@ def test_branches_of_a_trained_pi_sit_beside_the_policies_trained_alone(tmp_path
         evaluated_run(tmp_path, "linear", "linear", {"all": (1000.0, 10.0)}),
         SimpleNamespace(run_dir=tmp_path / "not-evaluated", env="hopper", policy="mlp"),
     ]
-    path = write_evaluation(runs, tmp_path)
+    path = write_evaluation(read_evaluations(runs), tmp_path)
     lines = path.read_text().splitlines()
     assert lines[0] == "| task | policy | whole policy | linear branch alone | lstm branch alone | episodes per seed |"
     assert lines[2] == "| hopper | pi | 2938.8 ± 501.9 | 272.1 ± 49.1 | 117.1 ± 70.9 | 10 |"
@@ -43,7 +43,7 @@ def test_branches_of_a_trained_pi_sit_beside_the_policies_trained_alone(tmp_path
 
 def test_no_evaluation_no_file(tmp_path):
     runs = [SimpleNamespace(run_dir=tmp_path / "x", env="hopper", policy="pi")]
-    assert write_evaluation(runs, tmp_path) is None and not (tmp_path / "evaluation.md").exists()
+    assert write_evaluation(read_evaluations(runs), tmp_path) is None and not (tmp_path / "evaluation.md").exists()
 
 
 def test_a_policy_evaluated_in_gymnasium_shows_what_it_keeps_there(tmp_path):
@@ -53,7 +53,7 @@ def test_a_policy_evaluated_in_gymnasium_shows_what_it_keeps_there(tmp_path):
         evaluated_run(tmp_path, "reacher", "scn", {"all": (-5.3, 0.7)}, gymnasium=(-4.7, 0.9)),
         evaluated_run(tmp_path, "ant", "lstm", {"all": (1.9, 7.2)}, gymnasium=(13.6, 22.3), physics="mujoco"),
     ]
-    lines = write_evaluation(runs, tmp_path).read_text().splitlines()
+    lines = write_evaluation(read_evaluations(runs), tmp_path).read_text().splitlines()
     assert "In Gymnasium itself" in lines[9]
     assert lines[11] == "| task | policy | physics | in pi_jax | Gymnasium (C MuJoCo) | kept |"
     assert lines[13:16] == [
@@ -86,7 +86,7 @@ def test_each_branch_keeps_a_share_of_the_whole_policys_gain_over_an_untrained_o
             }
         )
     )
-    lines = write_branches(runs, tmp_path, RANDOM).read_text().splitlines()
+    lines = write_branches(read_evaluations(runs), tmp_path, RANDOM).read_text().splitlines()
     keeps = " | ".join(f"{b} branch alone keeps" for b in ("linear", "nonlinear", "lstm"))
     assert lines[0] == f"| task | policy | whole policy | {keeps} |"
     assert lines[2:5] == [
@@ -108,7 +108,7 @@ def test_a_trained_pis_branches_alone_sit_beside_the_same_branches_trained_alone
         evaluated_run(tmp_path, "lstm", "lstm", {"all": (1500.0, 20.0)}),
         evaluated_run(tmp_path, "nonlinear", "nonlinear", {"all": (700.0, 30.0)}),  # PI's eval has no nonlinear
     ]
-    lines = write_branches(runs, tmp_path, RANDOM).read_text().splitlines()
+    lines = write_branches(read_evaluations(runs), tmp_path, RANDOM).read_text().splitlines()
     table = lines[lines.index("| task | branch | in the trained PI, alone | trained on its own |") :]
     assert table[2:4] == [
         "| hopper | linear | 213.0 ± 9.0 | 1000.0 ± 10.0 |",
@@ -119,4 +119,4 @@ def test_a_trained_pis_branches_alone_sit_beside_the_same_branches_trained_alone
 
 def test_no_branch_evaluated_no_branches_file(tmp_path):
     runs = [evaluated_run(tmp_path, "mlp", "mlp", {"all": (1764.1, 888.8)})]
-    assert write_branches(runs, tmp_path, RANDOM) is None and not (tmp_path / "branches.md").exists()
+    assert write_branches(read_evaluations(runs), tmp_path, RANDOM) is None and not (tmp_path / "branches.md").exists()

@@ -23,7 +23,6 @@ import numpy as np
 
 from pi_jax.analysis import aggregate
 from pi_jax.analysis.markdown import table_lines
-from pi_jax.analysis.random_scores import RANDOM_SCORES, read_random_scores
 from pi_jax.config import paper_task
 
 CONFIDENCE = 0.95
@@ -184,13 +183,14 @@ def write_aggregates(
     policies: Sequence[str],
     published,
     colours: Mapping[str, str],
-    random_scores: str | pathlib.Path = RANDOM_SCORES,
+    random_scores: Mapping[str, float],
     reps: int = BOOTSTRAP_REPS,
     challengers: Sequence[str] = ("pi",),
 ) -> tuple[dict | None, list[str]]:
     """Writes aggregate.md and aggregate.png when at least one task has every policy;
-    returns (the estimates or None, notes). `challengers`: as in `estimates`."""
-    matrices = score_matrices(runs, policies, read_random_scores(random_scores), published)
+    returns (the estimates or None, notes). `random_scores`: {task: untrained policy's return}
+    (pi_jax.analysis.random_scores.read_random_scores); `challengers`: as in `estimates`."""
+    matrices = score_matrices(runs, policies, random_scores, published)
     if len(policies) < 1 or not matrices.tasks or not matrices.scores[policies[0]].size:
         return None, [*matrices.notes, "aggregate: no task has every policy's final reward; none written"]
     result = estimates(matrices, reps, challengers)

@@ -20,7 +20,7 @@ import pathlib
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from pi_jax.analysis.evaluation_report import mean_std, read_evaluation
+from pi_jax.analysis.evaluation_report import mean_std
 from pi_jax.analysis.markdown import table_lines
 from pi_jax.config import POLICY_BRANCHES
 
@@ -79,12 +79,12 @@ def ablation_rows(evaluated: Sequence[tuple[Any, dict[str, Any]]]) -> tuple[list
 
 
 def write_branches(
-    runs: Sequence[Any], out_dir: pathlib.Path, random_scores: Mapping[str, float]
+    evaluated: Sequence[tuple[Any, dict[str, Any]]], out_dir: pathlib.Path, random_scores: Mapping[str, float]
 ) -> pathlib.Path | None:
     """Writes out_dir/branches.md where any run's eval.json has a PI branch evaluated alone;
-    returns its path, else None. `runs`: the report's RunCurves, in table order; `random_scores`:
-    {task: untrained policy's return}."""
-    evaluated = [(run, e) for run in runs if (e := read_evaluation(run.run_dir)) is not None]
+    returns its path, else None. `evaluated`: the report's (run, eval.json) pairs in table order
+    (pi_jax.analysis.evaluation_report.read_evaluations); `random_scores`: {task: untrained
+    policy's return}."""
     header, rows = share_rows(evaluated, random_scores)
     if not rows:
         return None

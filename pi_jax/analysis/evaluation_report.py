@@ -29,6 +29,12 @@ def read_evaluation(run_dir: pathlib.Path) -> dict[str, Any] | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
+def read_evaluations(runs: Sequence[Any]) -> list[tuple[Any, dict[str, Any]]]:
+    """(run, eval.json) for each of `runs` (RunCurves) that has an eval.json, in their order: what
+    evaluation.md and branches.md are written from, read once for both."""
+    return [(run, e) for run in runs if (e := read_evaluation(run.run_dir)) is not None]
+
+
 def evaluation_rows(evaluated: Sequence[tuple[Any, dict[str, Any]]]) -> tuple[list[str], list[list[str]]]:
     """(header, rows) of (run, eval.json) pairs: the run's task and label, then per branch the
     mean ± std over seeds of each seed's mean return ("" where the run has no such branch)."""
@@ -75,10 +81,9 @@ def _kept(ours: dict[str, Any], gymnasium_mean: float) -> str:
     return f"{100 * gymnasium_mean / ours['mean']:.0f}%" if ours["mean"] > ours["std"] else ""
 
 
-def write_evaluation(runs: Sequence[Any], out_dir: pathlib.Path) -> pathlib.Path | None:
+def write_evaluation(evaluated: Sequence[tuple[Any, dict[str, Any]]], out_dir: pathlib.Path) -> pathlib.Path | None:
     """Writes out_dir/evaluation.md where any run has an eval.json; returns its path, else None.
-    `runs`: the report's RunCurves, in table order."""
-    evaluated = [(run, e) for run in runs if (e := read_evaluation(run.run_dir)) is not None]
+    `evaluated`: the report's (run, eval.json) pairs in table order (`read_evaluations`)."""
     if not evaluated:
         return None
     header, rows = evaluation_rows(evaluated)

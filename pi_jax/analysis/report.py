@@ -13,7 +13,7 @@ from typing import Any
 from pi_jax.analysis.aggregate_report import write_aggregates
 from pi_jax.analysis.branch_report import write_branches
 from pi_jax.analysis.curves import colours, plot_learning_curves
-from pi_jax.analysis.evaluation_report import write_evaluation
+from pi_jax.analysis.evaluation_report import read_evaluations, write_evaluation
 from pi_jax.analysis.learners import learners_table
 from pi_jax.analysis.peers import peers_table
 from pi_jax.analysis.random_scores import RANDOM_SCORES, read_random_scores
@@ -89,14 +89,16 @@ def write_report(
     if learners:
         (out_dir / "learners.md").write_text(learners)
     window = plot_learning_curves(runs, out_dir / "learning_curves.png", smooth, band)
+    floors = read_random_scores(random_scores)  # read once for the aggregates and branches.md
     aggregates, aggregate_notes = write_aggregates(
-        runs, out_dir, policies, paper_table(), colours(policies), random_scores, challengers=improvement
+        runs, out_dir, policies, paper_table(), colours(policies), floors, challengers=improvement
     )
+    evaluated = read_evaluations(runs)  # every eval.json, read once for evaluation.md and branches.md
     notes += aggregate_notes
     return {
         "aggregates": aggregates,
-        "evaluation": write_evaluation(runs, out_dir),
-        "branches": write_branches(runs, out_dir, read_random_scores(random_scores)),
+        "evaluation": write_evaluation(evaluated, out_dir),
+        "branches": write_branches(evaluated, out_dir, floors),
         "smoothing_window": window,
         "png": out_dir / "learning_curves.png",
         "markdown": out_dir / "table1.md",
