@@ -74,6 +74,7 @@ def test_a_missing_source_or_block_is_refused_and_nothing_is_written(document):
                 "presets/branches.md",
                 "balanced_ablations/aggregate.md",
                 "gym_ablations/table1.md",
+                "gym_ablations/aggregate.md",
                 "gym_ablations/branches.md",
                 "table1/table1.md",
                 "table1/aggregate.md",
