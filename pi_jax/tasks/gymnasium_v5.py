@@ -198,7 +198,6 @@ class Ant(MujocoTask):
     """Ant-v5: 105 observations (qpos[2:], qvel, clipped contact forces of bodies 1..13), 8 actions."""
 
     terminates = True
-    reads_contact_forces = True
     derived_fields = ("xpos", "cfrc_ext")
     forward_reward_weight = 1.0
     ctrl_cost_weight = 0.5
@@ -238,7 +237,6 @@ class Humanoid(MujocoTask):
     forces), 17 actions in [-0.4, 0.4]; on MJX humanoid.xml's PGS solver runs as Newton (module docstring)."""
 
     terminates = True
-    reads_contact_forces = True
     derived_fields = ("xipos", "cinert", "cvel", "qfrc_actuator", "cfrc_ext", "ctrl")
     forward_reward_weight = 1.25
     ctrl_cost_weight = 0.1

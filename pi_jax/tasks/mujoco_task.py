@@ -60,10 +60,6 @@ class MujocoTask(PipelineEnv):
     """Steps before truncation (Gymnasium's TimeLimit `max_episode_steps`)."""
     terminates: bool = False
     """Whether the episode ends when `is_healthy` is false (Gymnasium: `terminate_when_unhealthy`)."""
-    reads_contact_forces: bool = False
-    """Whether observation or reward read `cfrc_ext`: then each step ends with MJX's
-    `rne_postconstraint`, as Gymnasium's ends with `mj_rnePostConstraint` (MJX leaves `cfrc_ext`
-    at zero otherwise)."""
     derived_fields: tuple[str, ...] = ()
     """The MjData fields besides qpos and qvel that observation, reward terms and health check
     read (`xpos`, `cfrc_ext`, ...): C MuJoCo gives out these (MJX computes all)."""
@@ -71,6 +67,13 @@ class MujocoTask(PipelineEnv):
     normal_velocity_noise: bool = False
     """Whether the reset adds `reset_noise_scale` times standard normal noise to qvel (HalfCheetah,
     Ant) instead of uniform noise in +-`reset_noise_scale`."""
+
+    @property
+    def reads_contact_forces(self) -> bool:
+        """Whether observation or reward read `cfrc_ext` (it is in `derived_fields`): then each
+        step ends with `rne_postconstraint`, as Gymnasium's ends with `mj_rnePostConstraint`
+        (`mj_step` leaves `cfrc_ext` unfilled, on MJX and on C MuJoCo)."""
+        return "cfrc_ext" in self.derived_fields
 
     def __init__(self, mj_model: mujoco.MjModel, frame_skip: int):
         self.mj_model = mj_model
