@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from conftest import ROOT, error_line
 
-from pi_jax.analysis.aggregate_report import normalise, paper_best, score_matrices, write_aggregates
+from pi_jax.analysis.aggregate_report import normalise, paper_best, score_matrices, shared_cells, write_aggregates
 from pi_jax.analysis.curves import POLICY_COLOURS
 from pi_jax.analysis.random_scores import read_random_scores, with_new_scores, write_random_scores
 from pi_jax.analysis.report import write_report
@@ -50,6 +50,22 @@ def test_a_task_without_every_policy_or_a_random_score_is_left_out_and_said_so()
     ]
     nan_seed = run("a", "pi", [math.nan, 50.0])
     assert score_matrices([nan_seed, runs[1]], ["pi", "mlp"], RANDOM, PUBLISHED).scores["pi"].shape == (1, 1)
+
+
+def test_a_policy_without_every_task_is_left_out_when_that_keeps_more_cells():
+    runs = [run(t, p, [1.0, 2.0]) for t in ("a", "b") for p in ("pi", "mlp")] + [run("a", "wide", [1.0, 2.0])]
+    matrices = score_matrices(runs, ["pi", "mlp", "wide"], RANDOM, PUBLISHED)  # 2 x 2 cells against 3 x 1
+    assert matrices.tasks == ["a", "b"] and list(matrices.scores) == ["pi", "mlp"]
+    assert matrices.notes == ["aggregate: wide left out (no final reward on b)"]
+    cells = {("a", "pi"), ("a", "mlp"), ("a", "wide"), ("b", "mlp"), ("b", "wide")}
+    has_run = lambda t, p: (t, p) in cells  # noqa: E731
+    # leaving pi out would keep 2 x 2 cells against 3 x 1, but pi is the challenger
+    assert shared_cells(has_run, ["pi", "mlp", "wide"], ["a", "b"], ["pi"]) == (
+        ["pi", "mlp", "wide"],
+        ["a"],
+        ["aggregate: b left out (no final reward for pi)"],
+    )
+    assert shared_cells(has_run, ["pi", "mlp", "wide"], ["a", "b"], ["mlp"])[:2] == (["mlp", "wide"], ["a", "b"])
 
 
 def test_identical_and_shifted_policies_give_the_known_probabilities(tmp_path):

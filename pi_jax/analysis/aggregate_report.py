@@ -8,8 +8,11 @@ reward the paper reports on the task with PPO (pi_jax/data/paper_table1.csv):
 
     normalised = (score - random) / (paper's best - random)
 
-Only tasks on which every compared policy has a run, a random score and a paper value take
-part, so that the policies are compared on the same tasks; the notes say which were left out.
+Only tasks with a random score and a paper value take part, and every policy that takes part
+has a run on every task that does, so that the policies are compared on the same tasks. Where
+some policy lacks a task (a campaign still training), the aggregate keeps whichever covers more
+(policy, task) cells: every policy over the tasks they all have, or the policies that have every
+task (the challengers among them) over all the tasks. The notes say what was left out.
 """
 
 from __future__ import annotations
@@ -50,25 +53,56 @@ def paper_best(published: Mapping[tuple[str, str, str], float], task: str) -> fl
     return max(values) if values else None
 
 
-def score_matrices(runs, policies: Sequence[str], random: Mapping[str, float], published) -> ScoreMatrices:
-    """Each policy's normalised final rewards as [R, T] over the tasks all `policies` share."""
-    notes = []
-    finals = {}
-    for run in runs:
-        if run.policy in policies:
-            finals[(run.env, run.policy)] = [v for v in run.final_reward.values() if not math.isnan(v)]
-    tasks = []
+def scorable_tasks(runs, random: Mapping[str, float], published) -> tuple[list[str], list[str]]:
+    """(the tasks of `runs` that can be normalised, in order; notes on those that cannot)."""
+    tasks, notes = [], []
     for task in dict.fromkeys(run.env for run in runs):
-        missing = [p for p in policies if not finals.get((task, p))]
         reference = paper_best(published, task)
-        if missing:
-            notes.append(f"aggregate: {task} left out (no final reward for {', '.join(missing)})")
-        elif task not in random:
+        if task not in random:
             notes.append(f"aggregate: {task} left out (no random-policy score; python -m pi_jax.random_scores)")
         elif reference is None or reference <= random[task]:
             notes.append(f"aggregate: {task} left out (no paper value above the random score to normalise by)")
         else:
             tasks.append(task)
+    return tasks, notes
+
+
+def shared_cells(
+    has_run, policies: Sequence[str], tasks: Sequence[str], challengers: Sequence[str]
+) -> tuple[list[str], list[str], list[str]]:
+    """(policies, tasks, notes): every policy over the tasks they all have, or, when that covers
+    fewer (policy, task) cells, the policies with every task over all `tasks`, as long as that
+    keeps each challenger that has a run. `has_run(task, policy)` says whether a cell has one."""
+    shared = [t for t in tasks if all(has_run(t, p) for p in policies)]
+    complete = [p for p in policies if all(has_run(t, p) for t in tasks)]
+    keeps_challengers = all(c in complete for c in challengers if any(has_run(t, c) for t in tasks))
+    if keeps_challengers and len(complete) * len(tasks) > len(policies) * len(shared):
+        notes = [
+            f"aggregate: {p} left out (no final reward on {', '.join(t for t in tasks if not has_run(t, p))})"
+            for p in policies
+            if p not in complete
+        ]
+        return complete, list(tasks), notes
+    notes = [
+        f"aggregate: {t} left out (no final reward for {', '.join(p for p in policies if not has_run(t, p))})"
+        for t in tasks
+        if t not in shared
+    ]
+    return list(policies), shared, notes
+
+
+def score_matrices(
+    runs, policies: Sequence[str], random: Mapping[str, float], published, challengers: Sequence[str] = ("pi",)
+) -> ScoreMatrices:
+    """The normalised final rewards [R, T] of the policies that take part (`shared_cells`), over
+    the same tasks."""
+    finals = {}
+    for run in runs:
+        if run.policy in policies:
+            finals[(run.env, run.policy)] = [v for v in run.final_reward.values() if not math.isnan(v)]
+    scorable, notes = scorable_tasks(runs, random, published)
+    policies, tasks, left_out = shared_cells(lambda t, p: bool(finals.get((t, p))), policies, scorable, challengers)
+    notes = left_out + notes
     seeds = min((len(finals[(t, p)]) for t in tasks for p in policies), default=0)
     if tasks and any(len(finals[(t, p)]) > seeds for t in tasks for p in policies):
         notes.append(f"aggregate: cells have unequal seed counts; each uses its first {seeds}")
@@ -190,8 +224,8 @@ def write_aggregates(
     """Writes aggregate.md and aggregate.png when at least one task has every policy;
     returns (the estimates or None, notes). `random_scores`: {task: untrained policy's return}
     (pi_jax.analysis.random_scores.read_random_scores); `challengers`: as in `estimates`."""
-    matrices = score_matrices(runs, policies, random_scores, published)
-    if len(policies) < 1 or not matrices.tasks or not matrices.scores[policies[0]].size:
+    matrices = score_matrices(runs, policies, random_scores, published, challengers)
+    if not matrices.scores or not matrices.tasks or not next(iter(matrices.scores.values())).size:
         return None, [*matrices.notes, "aggregate: no task has every policy's final reward; none written"]
     result = estimates(matrices, reps, challengers)
     (out_dir / "aggregate.md").write_text(
