@@ -221,7 +221,7 @@ def write_aggregates(
     reps: int = BOOTSTRAP_REPS,
     challengers: Sequence[str] = ("pi",),
 ) -> tuple[dict | None, list[str]]:
-    """Writes aggregate.md and aggregate.png when at least one task has every policy;
+    """Writes aggregate.md and aggregate.png when some policies share some tasks (`shared_cells`);
     returns (the estimates or None, notes). `random_scores`: {task: untrained policy's return}
     (pi_jax.analysis.random_scores.read_random_scores); `challengers`: as in `estimates`."""
     matrices = score_matrices(runs, policies, random_scores, published, challengers)
