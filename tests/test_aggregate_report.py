@@ -58,14 +58,13 @@ def test_a_policy_without_every_task_is_left_out_when_that_keeps_more_cells():
     assert matrices.tasks == ["a", "b"] and list(matrices.scores) == ["pi", "mlp"]
     assert matrices.notes == ["aggregate: wide left out (no final reward on b)"]
     cells = {("a", "pi"), ("a", "mlp"), ("a", "wide"), ("b", "mlp"), ("b", "wide")}
-    has_run = lambda t, p: (t, p) in cells  # noqa: E731
     # leaving pi out would keep 2 x 2 cells against 3 x 1, but pi is the challenger
-    assert shared_cells(has_run, ["pi", "mlp", "wide"], ["a", "b"], ["pi"]) == (
+    assert shared_cells(cells, ["pi", "mlp", "wide"], ["a", "b"], ["pi"]) == (
         ["pi", "mlp", "wide"],
         ["a"],
         ["aggregate: b left out (no final reward for pi)"],
     )
-    assert shared_cells(has_run, ["pi", "mlp", "wide"], ["a", "b"], ["mlp"])[:2] == (["mlp", "wide"], ["a", "b"])
+    assert shared_cells(cells, ["pi", "mlp", "wide"], ["a", "b"], ["mlp"])[:2] == (["mlp", "wide"], ["a", "b"])
 
 
 def test_identical_and_shifted_policies_give_the_known_probabilities(tmp_path):

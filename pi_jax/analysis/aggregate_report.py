@@ -20,7 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import pathlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping, Sequence, Set
 
 import numpy as np
 
@@ -68,23 +68,23 @@ def scorable_tasks(runs, random: Mapping[str, float], published) -> tuple[list[s
 
 
 def shared_cells(
-    has_run, policies: Sequence[str], tasks: Sequence[str], challengers: Sequence[str]
+    cells: Set[tuple[str, str]], policies: Sequence[str], tasks: Sequence[str], challengers: Sequence[str]
 ) -> tuple[list[str], list[str], list[str]]:
     """(policies, tasks, notes): every policy over the tasks they all have, or, when that covers
     fewer (policy, task) cells, the policies with every task over all `tasks`, as long as that
-    keeps each challenger that has a run. `has_run(task, policy)` says whether a cell has one."""
-    shared = [t for t in tasks if all(has_run(t, p) for p in policies)]
-    complete = [p for p in policies if all(has_run(t, p) for t in tasks)]
-    keeps_challengers = all(c in complete for c in challengers if any(has_run(t, c) for t in tasks))
+    keeps each challenger that has a run. `cells`: the (task, policy) pairs that have a run."""
+    shared = [t for t in tasks if all((t, p) in cells for p in policies)]
+    complete = [p for p in policies if all((t, p) in cells for t in tasks)]
+    keeps_challengers = all(c in complete for c in challengers if any((t, c) in cells for t in tasks))
     if keeps_challengers and len(complete) * len(tasks) > len(policies) * len(shared):
         notes = [
-            f"aggregate: {p} left out (no final reward on {', '.join(t for t in tasks if not has_run(t, p))})"
+            f"aggregate: {p} left out (no final reward on {', '.join(t for t in tasks if (t, p) not in cells)})"
             for p in policies
             if p not in complete
         ]
         return complete, list(tasks), notes
     notes = [
-        f"aggregate: {t} left out (no final reward for {', '.join(p for p in policies if not has_run(t, p))})"
+        f"aggregate: {t} left out (no final reward for {', '.join(p for p in policies if (t, p) not in cells)})"
         for t in tasks
         if t not in shared
     ]
@@ -101,7 +101,8 @@ def score_matrices(
         if run.policy in policies:
             finals[(run.env, run.policy)] = [v for v in run.final_reward.values() if not math.isnan(v)]
     scorable, notes = scorable_tasks(runs, random, published)
-    policies, tasks, left_out = shared_cells(lambda t, p: bool(finals.get((t, p))), policies, scorable, challengers)
+    with_runs = {cell for cell, values in finals.items() if values}
+    policies, tasks, left_out = shared_cells(with_runs, policies, scorable, challengers)
     notes = left_out + notes
     seeds = min((len(finals[(t, p)]) for t in tasks for p in policies), default=0)
     if tasks and any(len(finals[(t, p)]) > seeds for t in tasks for p in policies):
