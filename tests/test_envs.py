@@ -1,3 +1,6 @@
+import subprocess
+import sys
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -67,3 +70,21 @@ def test_swimmer_steps_through_brax_fluid_forces():
     state, info = jax.jit(env.step)(state, jnp.ones(env.action_size))
     assert np.isfinite(np.asarray(state.obs)).all() and np.isfinite(float(info.reward))
     assert float(jnp.abs(state.core.pipeline_state.qd).sum()) > 0
+
+
+def test_mujoco_warnings_are_python_warnings_and_write_no_file(tmp_path):
+    """brax's half_cheetah XML uses `settotalmass`, deprecated in MuJoCo 4.2: its warning comes as
+    a MujocoWarning, once, and no MUJOCO_LOG.TXT appears in the working folder (a fresh process,
+    so that no earlier load has warned already)."""
+    script = (
+        "import warnings\n"
+        "from pi_jax.tasks.envs import Env\n"
+        "from pi_jax.tasks.mujoco_warnings import MujocoWarning\n"
+        "with warnings.catch_warnings(record=True) as caught:\n"
+        "    warnings.simplefilter('default')\n"
+        "    Env('brax-halfcheetah'); Env('brax-halfcheetah')\n"
+        "mujoco = [str(w.message) for w in caught if issubclass(w.category, MujocoWarning)]\n"
+        "assert len(mujoco) == 1 and 'settotalmass' in mujoco[0], mujoco\n"
+    )
+    subprocess.run([sys.executable, "-c", script], cwd=tmp_path, check=True, timeout=300)
+    assert list(tmp_path.iterdir()) == []

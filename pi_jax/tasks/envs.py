@@ -34,6 +34,7 @@ from pi_jax.console import quiet  # noqa: F401  (before brax: drops known, harml
 from flax import struct
 
 from pi_jax.config import BACKENDS, PHYSICS, ConfigError, canonical_task, default_physics, task_backend
+from pi_jax.tasks import mujoco_warnings
 from pi_jax.tasks.mujoco_task import MujocoTask
 from pi_jax.tasks.registry import make_task
 
@@ -147,6 +148,7 @@ class Env:
             raise ConfigError(f"unknown physics {physics!r}; valid: {', '.join(PHYSICS)}")
         self.task = canonical_task(task)
         self.backend = task_backend(self.task, backend)
+        mujoco_warnings.route_to_python()  # before any model loads: no MUJOCO_LOG.TXT in the user's folder
         self._env = make_task(self.task, self.backend)
         self.physics = self._physics_of(physics)
         """`mujoco` or `mjx` for a MuJoCo task; for any other, brax's pipeline (`brax/mjx`, ...)."""
