@@ -5,7 +5,8 @@ vmapped), prints the mean and std of the return per seed and over seeds, and
 writes them to RUN_DIR/eval.json. `--branch all` on a `pi` run also evaluates
 each branch of the trained policy alone (the paper's ablation); the branch is a
 traced input, so every branch reuses the same compiled program. `--gymnasium` also runs
-the policies in Gymnasium itself (C MuJoCo) and prints what they keep of their MJX return.
+the policies in Gymnasium itself (C MuJoCo) and prints what they keep of their return in the program
+(on the run's own physics, which the report names).
 """
 
 from __future__ import annotations
@@ -20,21 +21,36 @@ from pi_jax.config import BRANCH_CHOICES
 from pi_jax.errors import UserError, exit_with_error
 
 
+PHYSICS_NAMES = {"mujoco": "C MuJoCo", "mjx": "MJX"}
+
+
+def physics_name(physics: str) -> str:
+    """How the report names a run's physics (eval.json's "physics"): "C MuJoCo", "MJX", or brax's
+    pipeline ("brax/generalized")."""
+    return PHYSICS_NAMES.get(physics, physics)
+
+
 def format_report(report: dict[str, Any]) -> str:
     mode = "deterministic" if report["deterministic"] else "stochastic"
+    physics = physics_name(report["physics"])
     lines = [
-        f"{report['env']} / {report['policy']}, checkpoint at update {report['checkpoint_update']}, "
+        f"{report['env']} / {report['policy']} on {physics}, checkpoint at update {report['checkpoint_update']}, "
         f"{report['episodes_per_seed']} {mode} episodes per seed"
     ]
     for name, result in report["branches"].items():
         per_seed = ", ".join(f"seed {s}: {r['mean']:.1f} +- {r['std']:.1f}" for s, r in result["per_seed"].items())
         lines.append(f"  {name:>9}: {result['mean']:.1f} +- {result['std']:.1f} over seeds ({per_seed})")
     if "gymnasium" in report:
-        gym, mjx = report["gymnasium"], report["branches"].get("all", {"mean": 0.0})
+        gym, program = report["gymnasium"], report["branches"].get("all", {"mean": 0.0})
         per_seed = ", ".join(f"seed {s}: {r['mean']:.1f}" for s, r in gym["per_seed"].items())
-        kept = f"{gym['mean'] / mjx['mean']:.0%} of the MJX return" if mjx["mean"] > 0 else "MJX return not positive"
+        kept = (
+            f"{gym['mean'] / program['mean']:.0%} of the return in the program ({physics})"
+            if program["mean"] > 0
+            else f"the return in the program ({physics}) is not positive"
+        )
         lines.append(
-            f"  in Gymnasium {gym['task']} (C MuJoCo): {gym['mean']:.1f} +- {gym['std']:.1f} over seeds "
+            f"  in Gymnasium {gym['task']} (C MuJoCo), from {gym.get('starts', 'its own resets')}: "
+            f"{gym['mean']:.1f} +- {gym['std']:.1f} over seeds "
             f"({per_seed}); {kept}"
         )
     return "\n".join(lines)

@@ -288,3 +288,25 @@ def test_a_model_the_batch_api_refuses_is_one_line_before_any_compile():
     assert str(caught.value).startswith("physics 'mujoco': the MuJoCo batch API refused the model: sleep")
     with pytest.raises(ConfigError, match="physics_threads must be a positive integer, got 0"):
         CPhysics(Sleepy(), threads=0)
+
+
+@pytest.mark.slow
+def test_gymnasium_replays_the_programs_evaluation_episodes_return_for_return(c_runs):
+    """`evaluate --gymnasium` on a C MuJoCo run starts each Gymnasium episode from the program's
+    own reset state for it: the same physics, observations and actions, so every seed's mean
+    return in Gymnasium is the program's (float32 rewards summed against float64 ones). From
+    Gymnasium's own resets the episodes would be other ones. The report names both physics."""
+    from pi_jax.evaluate import format_report
+    from pi_jax.evaluation.episodes import evaluate
+    from pi_jax.evaluation.gymnasium_transfer import PROGRAM_STARTS, evaluate_in_gymnasium
+
+    run_dir = c_runs[0][2]
+    report = evaluate(run_dir, 3, "all", None, True, None)
+    report["gymnasium"] = evaluate_in_gymnasium(run_dir, 3, report["seeds"], None)
+    assert report["gymnasium"]["starts"] == PROGRAM_STARTS
+    for seed, ours in report["branches"]["all"]["per_seed"].items():
+        theirs = report["gymnasium"]["per_seed"][seed]
+        assert theirs["mean"] == pytest.approx(ours["mean"], rel=1e-5)
+        assert theirs["std"] == pytest.approx(ours["std"], rel=1e-3, abs=1e-3)
+    line = format_report(report)
+    assert "on C MuJoCo" in line and "of the return in the program (C MuJoCo)" in line and "MJX" not in line

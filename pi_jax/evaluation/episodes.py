@@ -23,6 +23,21 @@ from pi_jax.run.metrics import over_seeds
 from pi_jax.tasks.envs import Env
 
 
+EVALUATION_KEY = 10_000
+"""Seed s's evaluation episodes draw from fold_in(PRNGKey(EVALUATION_KEY), s): not its training keys."""
+
+
+def evaluation_keys(seeds) -> jax.Array:
+    """[S, 2] the evaluation key of each seed number in `seeds`."""
+    return jax.vmap(lambda s: jax.random.fold_in(jax.random.PRNGKey(EVALUATION_KEY), s))(np.asarray(seeds))
+
+
+def reset_states(env, key: jax.Array, episodes: int):
+    """The env states [episodes] that a seed's evaluation episodes start from, under its `key`."""
+    reset_key, _ = jax.random.split(key)
+    return jax.vmap(env.reset)(jax.random.split(reset_key, episodes))
+
+
 def episode_returns(env, module, config, tree, weights, key, episodes: int, deterministic: bool):
     """Returns [episodes] of one seed: full episodes from fresh resets, no auto-reset counted."""
     return play_episodes(env, module, config, tree, weights, key, episodes, deterministic)[0]
@@ -36,8 +51,8 @@ def play_episodes(env, module, config, tree, weights, key, episodes: int, determ
     `record(brax_state)` of the state it saw [T, episodes, ...] (None without `record`), the
     step's reward [T, episodes] and whether the episode was still running then [T, episodes].
     """
-    reset_key, act_key = jax.random.split(key)
-    state = jax.vmap(env.reset)(jax.random.split(reset_key, episodes))
+    _, act_key = jax.random.split(key)
+    state = reset_states(env, key, episodes)
     params, obs_stats = tree["params"], tree["obs_stats"]
     apply = functools.partial(weighted_mean, module, weights=weights)
 
@@ -83,7 +98,7 @@ def evaluate(
         seeds = [seed]
         tree = jax.tree.map(lambda x: x[index : index + 1], tree)
     evaluator = build_evaluator(config, int(tree["params"]["log_std"].shape[-1]), episodes, deterministic)
-    keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.PRNGKey(10_000), s))(np.array(seeds))
+    keys = evaluation_keys(seeds)
     branches = list(branch_choices(config.policy)) if branch == "all" else [branch]
     results = {}
     for name in branches:
