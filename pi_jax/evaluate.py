@@ -20,7 +20,6 @@ import pi_jax
 from pi_jax.config import BRANCH_CHOICES
 from pi_jax.errors import UserError, exit_with_error
 
-
 PHYSICS_NAMES = {"mujoco": "C MuJoCo", "mjx": "MJX"}
 
 

@@ -47,7 +47,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m pi_jax.sweep", description=__doc__.splitlines()[0])
     parser.add_argument("sweep", help="a sweep file, or the name of one in configs/sweeps/ (e.g. table1)")
     mode = parser.add_mutually_exclusive_group()
-    mode.add_argument("--status", action="store_true", help="print each cell's state and stop")
+    mode.add_argument(
+        "--status",
+        action="store_true",
+        help="print each cell's state, wall time and rate, the ETA of the rest, and stop",
+    )
     mode.add_argument("--dry-run", action="store_true", help="print what would run and stop")
     parser.add_argument("--out", help="folder of the cells (default: the sweep file's 'out')")
     parser.add_argument(

@@ -109,6 +109,26 @@ def test_status_says_when_an_interrupted_cell_has_no_checkpoint_to_continue_from
     assert next_step(cell, cell_status(cell)) == "resume"
 
 
+def test_status_gives_each_cells_rate_and_the_eta_of_the_rest(tmp_path):
+    """Half of the first cell (Hopper-v5-pi, 10 seeds) done in 1000 s: 10,004 env steps/s. Its
+    other half takes 1000 s more, and each other Hopper-v5 cell 2000 s at that rate (its task's);
+    the cells of tasks not yet run are left out of the ETA, and said to be."""
+    cells = load_sweep("table1_mujoco", out=str(tmp_path)).cells
+    first = cells[0]
+    first.run_dir.mkdir(parents=True)
+    half = first.config.env_steps_per_seed // 2
+    (first.run_dir / "metrics.csv").write_text(
+        "update,env_steps,seed,episode_return,wall_seconds\n" + f"489,{half},1,1500.0,1000.0\n"
+    )
+    lines = status_table(cells).splitlines()
+    row = next(line for line in lines if line.startswith("Hopper-v5-pi "))
+    assert row.split()[-3:] == ["17", "min", "10,004"]
+    assert lines[-1] == (
+        "wall time so far 17 min; ETA 1 h 57 min for the 4 of 28 cells to go with a rate measured "
+        "(24 on tasks not yet run: not counted)"
+    )
+
+
 def test_the_shipped_sweeps_are_the_papers_table_and_ablations():
     table = load_sweep("table1").cells  # the committed campaign, on brax's tasks
     assert [c.name for c in table[:3]] == ["brax-hopper-pi", "brax-hopper-scn", "brax-hopper-mlp"]

@@ -22,7 +22,6 @@ from pi_jax.models.networks import make_policy
 from pi_jax.run.metrics import over_seeds
 from pi_jax.tasks.envs import Env
 
-
 EVALUATION_KEY = 10_000
 """Seed s's evaluation episodes draw from fold_in(PRNGKey(EVALUATION_KEY), s): not its training keys."""
 

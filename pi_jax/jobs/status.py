@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 from pi_jax import config as config_lib
 from pi_jax.config import ConfigError
+from pi_jax.jobs import estimates
 from pi_jax.jobs.grid import Cell
 from pi_jax.run.directory import LOCK_FILE, holder, load_run_config, read_metrics, read_summary, saved_updates
 
@@ -31,24 +32,28 @@ class CellStatus:
     """Holds a checkpoint to continue from."""
     pid: int | None = None
     """The process training it, when running."""
+    wall_seconds: float = math.nan
+    """The run's wall time at its last metrics row (NaN before the first)."""
 
 
 def _has_files(run_dir: pathlib.Path) -> bool:
     return run_dir.is_dir() and any(p.name != LOCK_FILE for p in run_dir.iterdir())
 
 
-def _progress(run_dir: pathlib.Path) -> tuple[int, float]:
-    """(env steps per seed, mean over seeds of each seed's latest return) from metrics.csv."""
+def _progress(run_dir: pathlib.Path) -> tuple[int, float, float]:
+    """(env steps per seed, mean over seeds of each seed's latest return, wall seconds at the last
+    row) from metrics.csv."""
     try:
         rows = read_metrics(run_dir)
     except (OSError, ValueError, KeyError):
-        return 0, math.nan
+        return 0, math.nan, math.nan
     latest = {}
     for row in rows:
         if not math.isnan(row["episode_return"]):
             latest[row["seed"]] = row["episode_return"]
     steps = int(max((row["env_steps"] for row in rows), default=0))
-    return steps, (sum(latest.values()) / len(latest) if latest else math.nan)
+    wall = float(rows[-1].get("wall_seconds", math.nan)) if rows else math.nan
+    return steps, (sum(latest.values()) / len(latest) if latest else math.nan), wall
 
 
 def cell_status(cell: Cell) -> CellStatus:
@@ -57,21 +62,22 @@ def cell_status(cell: Cell) -> CellStatus:
     pid = holder(run_dir)
     if not _has_files(run_dir):
         return CellStatus("running" if pid else "pending", 0, math.nan, False, False, pid)
-    steps, latest = _progress(run_dir)
+    steps, latest, wall = _progress(run_dir)
     summary = read_summary(run_dir)
     resumable = bool(saved_updates(run_dir))
     evaluated = (run_dir / "eval.json").is_file()
     if pid is not None:
-        return CellStatus("running", steps, latest, evaluated, resumable, pid)
+        return CellStatus("running", steps, latest, evaluated, resumable, pid, wall)
     if summary is not None and summary.get("status") == "diverged":
-        return CellStatus("diverged", steps, _final(summary), evaluated, resumable)
+        return CellStatus("diverged", steps, _final(summary), evaluated, resumable, None, wall)
     if (
         summary is not None
         and summary.get("status") == "completed"
         and summary.get("env_steps_per_seed", 0) >= cell.config.env_steps_per_seed
     ):
-        return CellStatus("completed", steps, _final(summary), evaluated, resumable)
-    return CellStatus("interrupted", steps, latest, evaluated, resumable)
+        wall = float(summary.get("wall_seconds", wall))
+        return CellStatus("completed", steps, _final(summary), evaluated, resumable, None, wall)
+    return CellStatus("interrupted", steps, latest, evaluated, resumable, None, wall)
 
 
 def _final(summary: dict) -> float:
@@ -123,12 +129,15 @@ def _state_label(status: CellStatus) -> str:
 
 
 def status_table(cells: Sequence[Cell]) -> str:
-    """A table of every cell: state, env steps per seed done/target, final reward so far, eval."""
-    rows = [("cell", "state", "env steps/seed", "final reward", "eval")]
+    """A table of every cell: state, env steps per seed done/target, final reward so far, eval,
+    wall time and env steps/s (all seeds); then the counts of each state and the ETA of the rest
+    (`pi_jax.jobs.estimates`)."""
+    rows = [("cell", "state", "env steps/seed", "final reward", "eval", "wall", "env steps/s")]
     statuses = [cell_status(cell) for cell in cells]  # each reads the cell's metrics.csv: once
     for cell, status in zip(cells, statuses):
         state = _state_label(status)
         reward = "-" if math.isnan(status.final_reward) else f"{status.final_reward:.1f}"
+        rate = estimates.rate(cell, status)
         rows.append(
             (
                 cell.name,
@@ -136,6 +145,8 @@ def status_table(cells: Sequence[Cell]) -> str:
                 f"{status.env_steps:,}/{cell.config.env_steps_per_seed:,}",
                 reward,
                 "yes" if status.evaluated else "-",
+                estimates.duration(status.wall_seconds),
+                "-" if rate is None else f"{rate:,.0f}",
             )
         )
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
@@ -144,7 +155,8 @@ def status_table(cells: Sequence[Cell]) -> str:
         for row in rows
     ]
     counts = {s: sum(status.state == s for status in statuses) for s in STATES}
-    return "\n".join(lines + ["", ", ".join(f"{n} {s}" for s, n in counts.items() if n)])
+    summary = ", ".join(f"{n} {s}" for s, n in counts.items() if n)
+    return "\n".join(lines + ["", summary, estimates.eta_line(cells, statuses)])
 
 
 def planned(cells: Sequence[Cell]) -> list[tuple[Cell, str]]:
