@@ -5,9 +5,14 @@ Plays N episodes of one seed's saved policy in one compiled program (the evaluat
 those states with MuJoCo's own renderer (`mujoco.Renderer`) on the task's model, one episode
 after another, with the task, the step and the return so far on a strip below each frame.
 
-    FILE.mp4   H.264 through imageio-ffmpeg (its wheel ships ffmpeg)
-    FILE.gif   through imageio's Pillow plugin
+    FILE.mp4   H.264 through imageio-ffmpeg (its wheel ships ffmpeg); 480 x 360 a panel, 30 fps
+    FILE.gif   through Pillow, one shared palette of GIF_COLORS colors, no dithering; 320 x 240 a
+               panel, 15 fps: a file fit for a README or a notebook (a Hopper-v5 episode with
+               --branches, four panels, is about 2 MB where 480 x 360 at 30 fps was 15 MB)
     FILE.html  brax's interactive viewer (brax.io.html), which needs no OpenGL
+
+`--fps`, `--width` and `--height` override the format's defaults (FORMAT_DEFAULTS); the size of
+what was written is printed with it.
 
 `--branches` (a `pi` run) draws the whole policy and each branch alone side by side, from the
 same episode start and with the same action noise: the paper's branch ablation, watched.
@@ -35,6 +40,10 @@ import pi_jax
 from pi_jax.errors import UserError, exit_with_error
 
 FORMATS = (".mp4", ".gif", ".html")
+FORMAT_DEFAULTS = {".mp4": (30.0, 480, 360), ".gif": (15.0, 320, 240), ".html": (30.0, 480, 360)}
+"""(fps, width, height of a panel) of each format where the caller gives none."""
+GIF_COLORS = 64
+"""Colours of a GIF's one palette: MuJoCo's flat-shaded scenes need few, and fewer compress better."""
 CAPTION_HEIGHT = 30
 """Pixels of the two-line text strip below each frame."""
 GL_PACKAGES = "Debian/Ubuntu: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri (MUJOCO_GL=egl)"
@@ -213,11 +222,22 @@ def side_by_side(videos: list[list[np.ndarray]]) -> list[np.ndarray]:
     return tiled
 
 
+def write_gif(path: pathlib.Path, frames: list[np.ndarray], fps: float) -> None:
+    """An animated GIF, looping, every frame on one palette of GIF_COLORS colours taken from up to
+    16 frames spread over the video, without dithering (whose noise defeats the compression)."""
+    from PIL import Image
+
+    sample = np.concatenate(frames[:: max(1, len(frames) // 16)], axis=0)
+    palette = Image.fromarray(sample).quantize(GIF_COLORS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    images = [Image.fromarray(frame).quantize(palette=palette, dither=Image.Dither.NONE) for frame in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000.0 / fps), loop=0)
+
+
 def write_video(path: pathlib.Path, frames: list[np.ndarray], fps: float) -> None:
     import imageio.v2 as imageio
 
     if path.suffix == ".gif":
-        imageio.mimwrite(path, frames, duration=1000.0 / fps, loop=0)
+        write_gif(path, frames, fps)
     else:
         with warnings.catch_warnings():
             # imageio-ffmpeg starts ffmpeg with fork + exec, which JAX's fork warning cannot tell
@@ -250,16 +270,20 @@ def render(
     all_branches: bool = False,
     episodes: int = 1,
     deterministic: bool = True,
-    fps: float = 30.0,
-    width: int = 480,
-    height: int = 360,
+    fps: float | None = None,
+    width: int | None = None,
+    height: int | None = None,
     max_steps: int | None = None,
 ) -> dict:
-    """Writes the video (or html) and returns what was drawn: frames, episode lengths and returns."""
+    """Writes the video (or html) and returns what was drawn: frames, episode lengths and returns,
+    and the file's size in bytes. `fps`, `width`, `height` (of one panel): the format's defaults
+    (FORMAT_DEFAULTS) where None."""
     from pi_jax.config import POLICY_BRANCHES
 
     out = pathlib.Path(out)
     check_output(out)
+    default_fps, default_width, default_height = FORMAT_DEFAULTS[out.suffix]
+    fps, width, height = fps or default_fps, width or default_width, height or default_height
     if out.suffix != ".html":
         check_opengl()
     from pi_jax.evaluation.policy import check_branch, locate
@@ -283,14 +307,21 @@ def render(
     }
     if out.suffix == ".html":
         write_html(out, env, played[0])
-        return {**result, "frames": sum(len(q) for q in played[0].qpos), "fps": None}
+        return {**result, "frames": sum(len(q) for q in played[0].qpos), "fps": None, "bytes": out.stat().st_size}
     dt = float(env.brax_env.dt)
     skip = frame_skip(dt, fps)
     title = f"{config.env} seed {seed}"  # the caption's first line: "hopper seed 1: pi: lstm alone"
     videos = [draw(env.brax_env.sys.mj_model, p, title, skip, width, height, max_steps) for p in played]
     frames = side_by_side(videos) if len(videos) > 1 else videos[0]
     write_video(out, frames, 1.0 / (dt * skip))
-    return {**result, "frames": len(frames), "fps": 1.0 / (dt * skip), "frame_shape": frames[0].shape}
+    shape = frames[0].shape
+    return {
+        **result,
+        "frames": len(frames),
+        "fps": 1.0 / (dt * skip),
+        "frame_shape": shape,
+        "bytes": out.stat().st_size,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -315,17 +346,17 @@ def main(argv: list[str] | None = None) -> int:
     )
     mode.add_argument("--stochastic", dest="deterministic", action="store_false", help="sample actions")
     parser.add_argument(
-        "--fps", type=float, default=30.0, help="about this many frames per second, real time (default 30)"
+        "--fps", type=float, help="about this many frames per second, real time (default: 15 for .gif, else 30)"
     )
     parser.add_argument("--max-steps", type=int, help="draw at most this many steps of each episode (default: all)")
-    parser.add_argument("--width", type=int, default=480, help="frame width in pixels (default 480)")
-    parser.add_argument("--height", type=int, default=360, help="frame height in pixels (default 360)")
+    parser.add_argument("--width", type=int, help="a panel's width in pixels (default: 320 for .gif, else 480)")
+    parser.add_argument("--height", type=int, help="a panel's height in pixels (default: 240 for .gif, else 360)")
     args = parser.parse_args(argv)
     if args.episodes < 1:
         exit_with_error(parser, f"--episodes must be at least 1, got {args.episodes}")
     if args.max_steps is not None and args.max_steps < 1:
         exit_with_error(parser, f"--max-steps must be at least 1, got {args.max_steps}")
-    if args.fps <= 0 or args.width < 16 or args.height < 16:
+    if (args.fps is not None and args.fps <= 0) or any(n is not None and n < 16 for n in (args.width, args.height)):
         exit_with_error(parser, "--fps must be positive and --width, --height at least 16 pixels")
     if args.branches and args.branch != "all":
         exit_with_error(parser, "--branches draws every branch; leave out --branch")
@@ -349,7 +380,10 @@ def main(argv: list[str] | None = None) -> int:
     for label, returns in result["returns"].items():
         lengths = result["episode_lengths"][label]
         print(f"{label}: " + ", ".join(f"return {r:.1f} over {n} steps" for r, n in zip(returns, lengths)))
-    print(f"written {args.out}: {result['frames']} frames, checkpoint update {result['checkpoint_update']}")
+    size = f"{result['bytes'] / 1e6:.1f} MB" if result["bytes"] >= 1e5 else f"{result['bytes'] / 1e3:.0f} kB"
+    shape = f", {result['frame_shape'][1]} x {result['frame_shape'][0]} pixels" if "frame_shape" in result else ""
+    frames, update = result["frames"], result["checkpoint_update"]
+    print(f"written {args.out} ({size}): {frames} frames{shape}, checkpoint update {update}")
     return 0
 
 

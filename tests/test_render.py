@@ -62,6 +62,19 @@ def test_branches_side_by_side_start_from_the_same_state(tiny_run, tmp_path):
         np.testing.assert_array_equal(scene, scenes[0])
 
 
+def test_a_default_gif_fits_a_readme(tiny_run, tmp_path):
+    """Left to its defaults, a GIF of every branch is four 320 x 240 panels at about 15 fps on one
+    small palette: a few kB a frame (480 x 360 panels at 30 fps in full colour, the old default,
+    came to 15-30 MB for a Hopper-v5 episode: 120 kB a frame)."""
+    opengl_or_skip()
+    result = render(tiny_run[0], tmp_path / "d.gif", all_branches=True)
+    assert result["frame_shape"][:2] == (2 * (240 + CAPTION_HEIGHT), 2 * 320)
+    assert result["fps"] == pytest.approx(12.5)  # inverted_pendulum's 0.04 s steps, every second one
+    assert result["bytes"] == (tmp_path / "d.gif").stat().st_size < 20_000 * result["frames"]
+    frames = iio.imread(tmp_path / "d.gif", index=None)
+    assert len(frames) == result["frames"] and len(np.unique(frames.reshape(-1, 3), axis=0)) <= render_lib.GIF_COLORS
+
+
 class _Scripts(html.parser.HTMLParser):
     def __init__(self):
         super().__init__()
