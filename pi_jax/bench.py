@@ -10,7 +10,8 @@ their own pipeline whatever it says), every task under every config on every phy
      one after another (`lax.map`), on one device and split over the devices the trainer uses
      (one CPU device per core, `pi_jax.run.devices`), to find the best layout on this machine;
   2. the trainer's throughput (env steps per second, all seeds, compile excluded), and the
-     seconds of one update's acting and learning phases timed apart;
+     seconds of one update's acting and learning phases timed apart, with the learning phase's
+     achieved GFLOP/s (PPO: its FLOPs counted from the config, `pi_jax.models.flops`);
   3. the trainer's compile time;
   4. peak resident memory;
   5. on C MuJoCo, the batch API's own rate from plain Python (`mujoco.batch.Batch.step`, no
@@ -90,6 +91,7 @@ def trainer_throughput(config, updates: int) -> dict:
     import jax.numpy as jnp
 
     from pi_jax.config import as_run
+    from pi_jax.models import flops
     from pi_jax.run.experiment import build_program, seed_keys
 
     config = as_run(config.replace(updates_per_chunk=updates))
@@ -102,12 +104,24 @@ def trainer_throughput(config, updates: int) -> dict:
     seconds, state = best_time(lambda s, n: chunk(s, n)[0], state, jnp.int32(updates))
     steps = updates * config.steps_per_update * config.seeds
     acting, learning = update_phases(program, state)
+    env = program.trainer.env
+    learning_flops = (
+        flops.learning_flops(config, env.observation_size, env.action_size) if config.algorithm == "ppo" else None
+    )
     return {
         "env_steps_per_second": steps / seconds,
         "compile_seconds": compile_seconds,
         "seconds_per_update": seconds / updates,
         "acting_seconds_per_update": acting,
         "learning_seconds_per_update": learning,
+        **(
+            {
+                "learning_gflop_per_update": learning_flops / 1e9,
+                "learning_gflop_per_second": learning_flops / 1e9 / learning,
+            }
+            if learning_flops
+            else {}
+        ),
         **(lstm_loops.record() if lstm_loops else {}),
     }
 
@@ -348,6 +362,11 @@ def bench(config, args) -> dict:
     print(
         f"trainer: one update of all seeds takes {trainer['seconds_per_update']:.2f} s; acting alone "
         f"{trainer['acting_seconds_per_update']:.2f} s, learning alone {trainer['learning_seconds_per_update']:.2f} s"
+        + (
+            f" ({trainer['learning_gflop_per_update']:.1f} GFLOP, {trainer['learning_gflop_per_second']:.0f} GFLOP/s)"
+            if "learning_gflop_per_second" in trainer
+            else ""
+        )
         + (f"; LSTM loops: {trainer['lstm_loops']} ({trainer['lstm_loops_reason']})" if "lstm_loops" in trainer else "")
     )
     print(

@@ -19,13 +19,17 @@ def test_the_table_of_saved_results_shows_each_task_and_layout_as_measured(tmp_p
     results = read_results([SAVED / "hopper-pi.json"])
     lines = bench_table(results).splitlines()
     assert lines[0] == (
-        "| task | physics 1x160 | physics 5x32 | physics 5x32 on 2 devices | trainer "
+        "| task | physics 1x160 | physics 5x32 | physics 5x32 on 2 devices | trainer | trainer / physics "
         "| acting / learning per update | compile |"
     )
-    assert lines[2:4] == [
-        "| Hopper-v5 | 2,430 | 1,790 | 4,170 | 3,436 | 2.56 s / 0.34 s | 80 s |",
-        "| brax-hopper | 16,584 | 13,797 | 20,415 | 12,439 | 0.51 s / 0.35 s | 42 s |",
+    assert lines[2:4] == [  # 3,436 / 4,170 = 82%: the trainer over physics alone in its own layout
+        "| Hopper-v5 | 2,430 | 1,790 | 4,170 | 3,436 | 82% | 2.56 s / 0.34 s | 80 s |",
+        "| brax-hopper | 16,584 | 13,797 | 20,415 | 12,439 | 61% | 0.51 s / 0.35 s | 42 s |",
     ]
+    with_flops = {**results[0], "trainer": {**results[0]["trainer"], "learning_gflop_per_second": 52.04}}
+    lines = bench_table([with_flops]).splitlines()
+    assert lines[0].endswith("| acting / learning per update | learning GFLOP/s | compile |")
+    assert lines[2].endswith("| 2.56 s / 0.34 s | 52 | 80 s |")
     one_device = {**results[0], "config": "acktr", "physics_env_steps_per_second": {"5x32": 1000.0}}
     lines = bench_table([{**results[0], "config": "paper"}, one_device]).splitlines()
     assert lines[0].startswith("| task | config | physics 1x160 |")  # several configs: a column names each

@@ -40,7 +40,10 @@ def bench_table(results: Sequence[dict]) -> str:
     physics_column = len({r.get("physics") for r in results}) > 1
     header = ["task", *(["config"] if several else []), *(["physics"] if physics_column else [])]
     header += [f"physics {name}" for name in layouts]
-    header += ["trainer", "acting / learning per update", "compile"]
+    gflops = any("learning_gflop_per_second" in r["trainer"] for r in results)
+    ratio = any(r.get("trainer_vs_physics_at_trainer_layout") for r in results)
+    header += ["trainer", *(["trainer / physics"] if ratio else []), "acting / learning per update"]
+    header += [*(["learning GFLOP/s"] if gflops else []), "compile"]
     rows = []
     for r in results:
         physics = r["physics_env_steps_per_second"]
@@ -52,13 +55,29 @@ def bench_table(results: Sequence[dict]) -> str:
                 *([r.get("physics") or "mjx"] if physics_column else []),
                 *(f"{physics[name]:,.0f}" if name in physics else "" for name in layouts),
                 f"{trainer['env_steps_per_second']:,.0f}",
+                *([_share(r.get("trainer_vs_physics_at_trainer_layout"))] if ratio else []),
                 f"{trainer['acting_seconds_per_update']:.2f} s / {trainer['learning_seconds_per_update']:.2f} s",
+                *([_number(trainer.get("learning_gflop_per_second"))] if gflops else []),
                 f"{trainer['compile_seconds']:.0f} s",
             ]
         )
+    notes = [
+        *(["trainer / physics: the trainer's rate over physics alone in the trainer's own layout"] if ratio else []),
+        *(["learning GFLOP/s: the learning phase's FLOPs (pi_jax.models.flops) over its seconds"] if gflops else []),
+    ]
     setups = dict.fromkeys(f"{r['policy']}, {r['seeds']} seeds x {r['envs_per_seed']} envs" for r in results)
     return (
         "\n".join(table_lines(header, rows))
         + f"\n\nEnv steps per second, all seeds together ({'; '.join(setups)}); each the fastest of three calls "
-        "(python -m pi_jax.bench). A dash: a layout not measured for that task.\n"
+        "(python -m pi_jax.bench). A dash: a layout not measured for that task."
+        + "".join(f" {note}." for note in notes)
+        + "\n"
     )
+
+
+def _share(value: float | None) -> str:
+    return "" if value is None else f"{value:.0%}"
+
+
+def _number(value: float | None) -> str:
+    return "" if value is None else f"{value:.0f}"
