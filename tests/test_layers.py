@@ -11,6 +11,7 @@ PACKAGE = pathlib.Path(__file__).resolve().parent.parent / "pi_jax"
 LAYERS = (
     ("errors", "native"),  # the shared modules: the one-line error every command ends with, C++ builds,
     ("config", "console"),  # the one config type, and what a run shows in the terminal
+    ("process",),  # the process as the commands set it up (XLA's flags, the usable cores)
     ("tasks", "models"),  # side by side: neither imports the other
     ("learners",),
     ("run",),
@@ -18,8 +19,9 @@ LAYERS = (
     ("analysis", "jobs"),  # side by side
 )
 """From the bottom up. A module of a layer may import the layers below it and its own folder;
-the commands (the modules at the package's top other than config, errors and native) may import
-any layer, and no layer imports them."""
+the commands (the modules at the package's top other than config, errors, native and process) may
+import any layer, and no layer imports them, nor the package's root (`import pi_jax`), which
+re-exports from above every layer."""
 
 RANK = {part: rank for rank, parts in enumerate(LAYERS) for part in parts}
 COMMANDS_RANK = len(LAYERS)
@@ -61,7 +63,11 @@ def violations(path: pathlib.Path, package: pathlib.Path = PACKAGE) -> list[str]
     wrong = []
     for line, imported in pi_jax_imports(path):
         target = part_of(imported)
-        if own == "" or target == own or target == "":  # pi_jax/__init__.py; the own folder; `import pi_jax`
+        if own == "" or target == own:  # pi_jax/__init__.py; the own folder
+            continue
+        if target == "":  # `import pi_jax`: the root sits above every layer, beside the commands
+            if rank_of(own) < COMMANDS_RANK:
+                wrong.append(f"{path.relative_to(package.parent)}:{line} imports pi_jax, the package's root")
             continue
         up = rank_of(target) > rank_of(own)
         across = rank_of(target) == rank_of(own) < COMMANDS_RANK
@@ -72,7 +78,7 @@ def violations(path: pathlib.Path, package: pathlib.Path = PACKAGE) -> list[str]
 
 def test_every_folder_of_the_package_is_a_layer():
     folders = {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").is_file()}
-    assert folders == set(RANK) - {"config", "errors", "native"}
+    assert folders == set(RANK) - {"config", "errors", "native", "process"}
     for folder in folders:  # each says what it holds and what it may import
         docstring = ast.get_docstring(ast.parse((PACKAGE / folder / "__init__.py").read_text()))
         assert "May import:" in " ".join(docstring.split()), folder
@@ -89,6 +95,8 @@ def test_imports_only_run_down_the_layers():
         ("models/networks.py", "from pi_jax.learners.acktr import kfac\n", True),  # a model imports a learner
         ("models/networks.py", "def f():\n    from pi_jax.tasks.envs import Env\n", True),  # across, lazily
         ("tasks/envs.py", "from pi_jax import train\n", True),  # a layer imports a command
+        ("tasks/c_physics.py", "import pi_jax\n", True),  # a layer imports the package's root
+        ("tasks/c_physics.py", "from pi_jax.process import usable_cores\n", False),
         ("run/experiment.py", "from pi_jax.learners.ppo.trainer import PPOTrainer\n", False),
         ("report.py", "from pi_jax.jobs.grid import load_sweep\n", False),  # a command imports any layer
         ("learners/ppo/trainer.py", "from pi_jax.learners.onpolicy import gae\n", False),  # its own folder

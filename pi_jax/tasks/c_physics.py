@@ -34,9 +34,9 @@ import numpy as np
 from brax.envs.base import State
 from flax import struct
 
-import pi_jax
 from pi_jax import native
 from pi_jax.config import ConfigError
+from pi_jax.process import usable_cores
 from pi_jax.tasks.mujoco_task import MujocoTask
 
 SOURCE = Path(__file__).parent / "csrc" / "mujoco_batch.cc"
@@ -85,7 +85,7 @@ def rows_as_uint32(state: np.ndarray) -> np.ndarray:
 def default_threads() -> int:
     """The batch's threads per call: the process's cores shared among its devices (XLA runs the
     devices' calls at the same time), at least one."""
-    return max(1, pi_jax.usable_cores() // jax.local_device_count())
+    return max(1, usable_cores() // jax.local_device_count())
 
 
 class CPhysics:
