@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import os
 import pathlib
+import sys
 import types
 import typing
 from collections.abc import Mapping
@@ -415,8 +417,49 @@ def from_dict(values: Mapping[str, Any], base: Config | None = None) -> Config:
 
 
 def load(path: str | pathlib.Path, base: Config | None = None) -> Config:
-    """Loads a YAML config file (a mapping of field names to values)."""
-    return from_dict(read_mapping(path), base)
+    """Loads a YAML config file (a mapping of field names to values, `read_preset`) over `base`."""
+    return from_dict(read_preset(path), base)
+
+
+BASE_KEY = "base"
+"""The key by which a preset names the preset it changes (`read_preset`)."""
+
+
+def read_preset(path: str | pathlib.Path, _seen: tuple[pathlib.Path, ...] = ()) -> dict[str, Any]:
+    """The values of a config file, with those of the preset it names as `base` (a preset's name,
+    or a file; itself possibly with a base) under its own: `balanced.yaml` holds `base: paper`
+    and the one value it changes. ConfigError (one line) for a base that cannot be read or a
+    chain of bases that comes back to a file it started from."""
+    file = preset_file(path)
+    if file.resolve() in (p.resolve() for p in _seen):
+        chain = " -> ".join(p.name for p in (*_seen, file))
+        raise ConfigError(f"config file {str(_seen[0])!r}: its bases run in a circle ({chain})")
+    values = read_mapping(file)
+    parent = values.pop(BASE_KEY, None)
+    if parent is None:
+        return values
+    if not isinstance(parent, str) or not parent:
+        raise ConfigError(f"config file {str(file)!r}: {BASE_KEY} must name a preset or a config file, got {parent!r}")
+    beside = file.parent / parent
+    try:
+        inherited = read_preset(beside if beside.is_file() else parent, (*_seen, file))
+    except ConfigError as error:
+        if _seen:  # a base further down: its own message names it
+            raise
+        raise ConfigError(f"config file {str(file)!r}, {BASE_KEY} {parent!r}: {error}") from None
+    return {**inherited, **values}
+
+
+def preset_file(path: str | pathlib.Path) -> pathlib.Path:
+    """The file a config name or path means: the path itself, or configs/NAME.yaml for a preset's
+    name; ConfigError if neither exists."""
+    path = pathlib.Path(path)
+    if path.is_file():
+        return path
+    candidate = CONFIG_DIR / f"{path}.yaml"
+    if candidate.is_file() and path.suffix == "":
+        return candidate
+    raise ConfigError(f"cannot read config file {str(path)!r}: no such file")
 
 
 def load_saved(path: str | pathlib.Path) -> Config:
@@ -438,13 +481,7 @@ def from_saved(values: Mapping[str, Any]) -> Config:
 
 def read_mapping(path: str | pathlib.Path) -> dict[str, Any]:
     """The mapping a YAML config file holds (a preset's name finds configs/NAME.yaml)."""
-    path = pathlib.Path(path)
-    if not path.is_file():
-        candidate = CONFIG_DIR / f"{path}.yaml"
-        if candidate.is_file() and path.suffix == "":
-            path = candidate
-        else:
-            raise ConfigError(f"cannot read config file {str(path)!r}: no such file")
+    path = preset_file(path)
     try:
         values = yaml.safe_load(path.read_text())
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
@@ -492,6 +529,16 @@ def _check(condition: bool, message: str) -> None:
         raise ConfigError(message)
 
 
+def import_from_working_folder(module: str):
+    """Imports the user's task `module`, looking in the working folder too, where every command
+    finds it: `python -m ...` puts that folder on sys.path, `python path/to/train.py` only the
+    script's own. The folder goes last, so that it shadows no installed package."""
+    folder = os.getcwd()
+    if folder not in sys.path and "" not in sys.path:
+        sys.path.append(folder)
+    return importlib.import_module(module)
+
+
 def _check_task(env: str) -> None:
     """ConfigError unless `env` names a task: built in, registered, or `module:name` whose module
     registers `name` when imported."""
@@ -500,7 +547,7 @@ def _check_task(env: str) -> None:
     module, sep, name = env.partition(":")
     if sep and module and name:
         try:
-            importlib.import_module(module)
+            import_from_working_folder(module)
         except Exception as error:  # the user's module: any error it raises is the message
             raise ConfigError(f"env {env!r}: cannot import {module!r}: {first_line(error)}") from None
         _check(

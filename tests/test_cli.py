@@ -153,3 +153,27 @@ def test_algo_acktr_starts_from_its_preset_unless_a_config_is_given():
     on_paper = config_from_args(build_parser().parse_args(["--algo", "acktr", "--config", "paper"]))
     assert (on_paper.algorithm, on_paper.learning_rate) == ("acktr", 3e-4)
     assert config_from_args(build_parser().parse_args([])).algorithm == "ppo"
+
+
+def test_a_preset_that_names_a_base_loads_over_it_and_bad_bases_are_one_line(tmp_path, capsys):
+    """`balanced` is `base: paper` and one change; a base that does not exist, that is not a
+    name, or a chain of bases that comes back to its start: one line and exit 2, before any
+    compile."""
+    from pi_jax import config as config_lib
+
+    balanced, paper = config_lib.load("balanced"), config_lib.load("paper")
+    assert balanced == paper.replace(lstm_learning_rate_scale=0.3)
+    (tmp_path / "mine.yaml").write_text("base: balanced\nnum_epochs: 4\n")  # a base that has a base
+    mine = config_lib.load(tmp_path / "mine.yaml")
+    assert mine == balanced.replace(num_epochs=4)
+    (tmp_path / "orphan.yaml").write_text("base: no_such_preset\n")
+    (tmp_path / "number.yaml").write_text("base: 3\n")
+    (tmp_path / "a.yaml").write_text("base: b.yaml\nnum_epochs: 2\n")
+    (tmp_path / "b.yaml").write_text("base: a.yaml\n")
+    cases = {
+        "orphan.yaml": "base 'no_such_preset': cannot read config file 'no_such_preset': no such file",
+        "number.yaml": "base must name a preset or a config file, got 3",
+        "a.yaml": "its bases run in a circle (a.yaml -> b.yaml -> a.yaml)",
+    }
+    for name, message in cases.items():
+        assert message in error_line(main, ["--config", str(tmp_path / name)], capsys)

@@ -173,8 +173,8 @@ def test_the_shipped_sweeps_are_the_papers_table_and_ablations():
 
 def test_cells_selects_by_pattern_in_the_sweeps_order(capsys):
     main(["gym", "--cells", "Walker2d-v5-mlp", "Hopper-v5-*", "--status"])
-    table = capsys.readouterr().out.splitlines()  # a header, a row per cell, a blank line, the counts
-    names = [row.split()[0] for row in table[1:-2]]
+    table = capsys.readouterr().out.splitlines()  # a header, a row per cell, a blank line, counts, ETA
+    names = [row.split()[0] for row in table[1:-3]]
     assert names == ["Hopper-v5-pi", "Hopper-v5-scn", "Hopper-v5-mlp", "Walker2d-v5-mlp"]
 
 
@@ -284,9 +284,11 @@ def test_the_same_command_again_runs_nothing_and_status_shows_each_cell(tiny_gri
     assert "0 of 2 cells to run" in dry.stdout
     status = sweep("tiny", "--out", out, "--status")
     lines = status.stdout.splitlines()
-    assert lines[0].split() == ["cell", "state", "env", "steps/seed", "final", "reward", "eval"]
+    header = ["cell", "state", "env", "steps/seed", "final", "reward", "eval", "wall", "env", "steps/s"]
+    assert lines[0].split() == header
     row = next(line for line in lines if line.startswith("brax-inverted_pendulum-mlp-checkpoint_every=2"))
-    assert row.split()[1:3] == ["completed", "256/256"] and row.split()[-1] == "yes"
+    assert row.split()[1:3] == ["completed", "256/256"] and row.split()[4] == "yes"
+    assert lines[-1].endswith("; every cell completed")
 
 
 @pytest.mark.slow

@@ -60,16 +60,18 @@ def test_an_unimportable_task_module_is_a_one_line_error(capsys):
 
 @pytest.mark.slow
 def test_a_registered_mujoco_task_trains_with_train_py(tmp_path):
+    """As the README's line runs it: `python <checkout>/train.py --env my_tasks:...` from the folder
+    that holds my_tasks.py (Python puts train.py's folder on sys.path, not the working one)."""
     (tmp_path / "my_tasks.py").write_text(USER_MODULE)
     run_dir = tmp_path / "run"
-    command = [sys.executable, "train.py", "--config", "tiny", "--env", "my_tasks:Rail-v0"]
+    command = [sys.executable, str(ROOT / "train.py"), "--config", "tiny", "--env", "my_tasks:Rail-v0"]
     proc = subprocess.run(
         [*command, "--run-dir", str(run_dir), "--no-progress"],
-        cwd=ROOT,
+        cwd=tmp_path,
         capture_output=True,
         text=True,
         timeout=600,
-        env={**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])},
+        env={key: value for key, value in os.environ.items() if key != "PYTHONPATH"},
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert yaml.safe_load((run_dir / "config.yaml").read_text())["env"] == "my_tasks:Rail-v0"
