@@ -7,10 +7,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pi_jax import config as config_lib
 from pi_jax.learners.onpolicy.gaussian import gaussian, sampled_kl
 from pi_jax.learners.onpolicy.rollout import SequenceBatch
-from pi_jax.learners.ppo.losses import ppo_loss
+from pi_jax.learners.ppo.losses import LossSettings, ppo_loss
 
 LOG_2PI = math.log(2 * math.pi)
 
@@ -78,7 +77,7 @@ def worked_batch():
 
 
 def test_ppo_loss_clips_the_ratio_on_both_sides_and_the_value_step():
-    config = config_lib.Config(
+    config = LossSettings(
         clip_epsilon=0.2, normalize_advantages=False, clip_value_loss=True, value_coef=0.5, entropy_coef=0.01
     )
     batch, ratios = worked_batch()
@@ -98,7 +97,7 @@ def test_ppo_loss_clips_the_ratio_on_both_sides_and_the_value_step():
 
 
 def test_ppo_loss_without_value_clipping_and_with_normalised_advantages():
-    config = config_lib.Config(
+    config = LossSettings(
         clip_epsilon=0.2, normalize_advantages=True, clip_value_loss=False, value_coef=0.5, entropy_coef=0.0
     )
     batch, ratios = worked_batch()

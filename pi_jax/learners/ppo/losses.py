@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 
@@ -10,16 +12,33 @@ from pi_jax.learners.onpolicy.gaussian import gaussian, sampled_kl
 from pi_jax.learners.onpolicy.rollout import SequenceBatch
 
 
+class LossSettings(NamedTuple):
+    """The five config values the loss reads (`of(config)`)."""
+
+    clip_epsilon: float
+    """The ratio's clip range, and the value step's (`clip_value_loss`)."""
+    normalize_advantages: bool
+    """Standardise the advantages over the minibatch."""
+    clip_value_loss: bool
+    value_coef: float
+    entropy_coef: float
+
+    @classmethod
+    def of(cls, config: Config) -> LossSettings:
+        return cls(*(getattr(config, name) for name in cls._fields))
+
+
 def ppo_loss(
     params: dict,
     batch: SequenceBatch,
     policy_apply,
     value_apply,
-    config: Config,
+    config: LossSettings,
 ) -> tuple[jax.Array, dict[str, jax.Array]]:
     """Clipped surrogate + value loss - entropy bonus, re-running the policy over the sequence.
 
-    `params` is {"policy": ..., "log_std": [action_size], "value": ...}.
+    `params` is {"policy": ..., "log_std": [action_size], "value": ...}; `config` the loss's own
+    settings (a `Config` has them too).
     Returns (scalar loss, dict of scalar diagnostics).
     """
     _, mean = policy_apply(params["policy"], batch.carry, batch.obs, batch.starts)

@@ -19,7 +19,7 @@ from pi_jax.learners.onpolicy.diagnostics import KL_TARGET, group_norms, update_
 from pi_jax.learners.onpolicy.param_groups import group_mask
 from pi_jax.learners.onpolicy.rollout import SequenceBatch
 from pi_jax.learners.onpolicy.trainer import OnPolicyTrainer, TrainState
-from pi_jax.learners.ppo.losses import ppo_loss
+from pi_jax.learners.ppo.losses import LossSettings, ppo_loss
 from pi_jax.tasks.envs import Env
 
 
@@ -47,7 +47,8 @@ class PPOTrainer(OnPolicyTrainer):
         the step is computed but not taken: params and opt_state stay as they are."""
         params, opt_state, stopped = carry
         grad_fn = jax.value_and_grad(ppo_loss, has_aux=True)
-        (loss, diagnostics), grads = grad_fn(params, batch, self.policy.apply, self.value.apply, self.config)
+        settings = LossSettings.of(self.config)
+        (loss, diagnostics), grads = grad_fn(params, batch, self.policy.apply, self.value.apply, settings)
         updates, new_opt_state = self.optimizer.update(grads, opt_state, params)
         new_params = optax.apply_updates(params, updates)
         if self.config.target_kl is not None:
