@@ -103,6 +103,12 @@ def test_bench_runs_on_a_tiny_size_and_writes_json(tmp_path, capsys):
     assert result["ls_iterations"] == 4  # the --set override reached the physics
     assert result["trainer"]["acting_seconds_per_update"] > 0
     assert result["trainer"]["learning_seconds_per_update"] > 0
+    # PPO: the learning phase's FLOPs, counted from the config, over its seconds
+    trainer = result["trainer"]
+    assert trainer["learning_gflop_per_second"] == pytest.approx(
+        trainer["learning_gflop_per_update"] / trainer["learning_seconds_per_update"]
+    )
+    assert trainer["learning_gflop_per_update"] > 0
     assert result["trainer_vs_best_physics"] > 0 and result["peak_memory_mb"] > 0
     # tiny's policy is pi: the LSTM's path and why (the suite asks for the kernel, tests/conftest.py)
     path = lstm_path.choice(8)
