@@ -6,9 +6,9 @@ those states with MuJoCo's own renderer (`mujoco.Renderer`) on the task's model,
 after another, with the task, the step and the return so far on a strip below each frame.
 
     FILE.mp4   H.264 through imageio-ffmpeg (its wheel ships ffmpeg); 480 x 360 a panel, 30 fps
-    FILE.gif   through Pillow, one shared palette of GIF_COLORS colors, no dithering; 320 x 240 a
-               panel, 15 fps: a file fit for a README or a notebook (a Hopper-v5 episode with
-               --branches, four panels, is about 2 MB where 480 x 360 at 30 fps was 15 MB)
+    FILE.gif   through Pillow, one shared palette of GIF_COLORS colours, no dithering; 320 x 240 a
+               panel, 15 fps: a file fit for a README or a notebook (a 1000-step Hopper-v5
+               episode with --branches, four panels, is about 1.5 MB)
     FILE.html  brax's interactive viewer (brax.io.html), which needs no OpenGL
 
 `--fps`, `--width` and `--height` override the format's defaults (FORMAT_DEFAULTS); the size of
