@@ -44,10 +44,10 @@ def estimated_rate(cell: Cell, measured: dict[tuple[str, str], list[float]], own
     return None
 
 
-def eta_line(cells: Sequence[Cell], statuses: Sequence) -> str:
+def eta_line(cells: Sequence[Cell], statuses: Sequence, rates: Sequence[float | None]) -> str:
     """One line: the wall time so far, and the time the cells not completed need at their estimated
-    rates (and how many have no estimate yet)."""
-    rates = [rate(cell, status) for cell, status in zip(cells, statuses)]
+    rates (and how many have no estimate yet); `rates` is each cell's own (`rate`), None where it
+    has none."""
     measured: dict[tuple[str, str], list[float]] = {}
     for cell, r in zip(cells, rates):
         if r is not None:

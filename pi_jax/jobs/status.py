@@ -134,10 +134,10 @@ def status_table(cells: Sequence[Cell]) -> str:
     (`pi_jax.jobs.estimates`)."""
     rows = [("cell", "state", "env steps/seed", "final reward", "eval", "wall", "env steps/s")]
     statuses = [cell_status(cell) for cell in cells]  # each reads the cell's metrics.csv: once
-    for cell, status in zip(cells, statuses):
+    rates = [estimates.rate(cell, status) for cell, status in zip(cells, statuses)]
+    for cell, status, rate in zip(cells, statuses, rates):
         state = _state_label(status)
         reward = "-" if math.isnan(status.final_reward) else f"{status.final_reward:.1f}"
-        rate = estimates.rate(cell, status)
         rows.append(
             (
                 cell.name,
@@ -156,7 +156,7 @@ def status_table(cells: Sequence[Cell]) -> str:
     ]
     counts = {s: sum(status.state == s for status in statuses) for s in STATES}
     summary = ", ".join(f"{n} {s}" for s, n in counts.items() if n)
-    return "\n".join(lines + ["", summary, estimates.eta_line(cells, statuses)])
+    return "\n".join(lines + ["", summary, estimates.eta_line(cells, statuses, rates)])
 
 
 def planned(cells: Sequence[Cell]) -> list[tuple[Cell, str]]:

@@ -41,14 +41,15 @@ class PPOTrainer(OnPolicyTrainer):
         )
         self.learning_rate = learning_rate if callable(learning_rate) else optax.constant_schedule(learning_rate)
         """Adam's step size at a step count (num_epochs x num_minibatches steps per update)."""
+        self.loss_settings = LossSettings.of(config)
+        """The five values `ppo_loss` reads."""
 
     def _minibatch_step(self, carry, batch: SequenceBatch):
         """One Adam step on `batch`; carry (params, opt_state, stopped). Once `stopped` (target_kl),
         the step is computed but not taken: params and opt_state stay as they are."""
         params, opt_state, stopped = carry
         grad_fn = jax.value_and_grad(ppo_loss, has_aux=True)
-        settings = LossSettings.of(self.config)
-        (loss, diagnostics), grads = grad_fn(params, batch, self.policy.apply, self.value.apply, settings)
+        (loss, diagnostics), grads = grad_fn(params, batch, self.policy.apply, self.value.apply, self.loss_settings)
         updates, new_opt_state = self.optimizer.update(grads, opt_state, params)
         new_params = optax.apply_updates(params, updates)
         if self.config.target_kl is not None:
